@@ -1,0 +1,46 @@
+# sumo-svo: every target creates .venv and installs the project on first use.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+SCENARIO ?= bottleneck
+EPISODES ?= 200
+SEED   ?= 0
+
+.PHONY: help install test test-all networks check-networks rollout render bench clean
+
+help:  ## list the targets
+	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-18s %s\n", $$1, $$2}'
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)  ## create .venv and install sumo-svo with its dependencies (CPU torch)
+
+test: $(STAMP)  ## run the test suite (all but the `expensive` tests)
+	$(PY) -m pytest -q
+
+test-all: $(STAMP)  ## run every test, the expensive learning checks included
+	$(PY) -m pytest -q -m ''
+
+networks: $(STAMP)  ## rebuild every networks/*/*.net.xml from its plain-XML sources with netconvert
+	$(VENV)/bin/sumo-svo netgen
+
+check-networks: $(STAMP)  ## report whether the committed networks match their sources
+	$(VENV)/bin/sumo-svo netgen --check
+
+rollout: $(STAMP)  ## scripted idm and random policies on SCENARIO (EPISODES, SEED), CSVs under out/
+	$(VENV)/bin/sumo-svo rollout --scenario $(SCENARIO) --policy idm --episodes $(EPISODES) --seed $(SEED) --csv out/$(SCENARIO)-idm.csv
+	$(VENV)/bin/sumo-svo rollout --scenario $(SCENARIO) --policy random --episodes $(EPISODES) --seed $(SEED) --csv out/$(SCENARIO)-random.csv
+
+render: $(STAMP)  ## draw one idm episode of SCENARIO to out/SCENARIO.gif
+	$(VENV)/bin/sumo-svo render --scenario $(SCENARIO) --policy idm --seed $(SEED) --out out/$(SCENARIO).gif
+
+bench: $(STAMP)  ## environment throughput benchmark (bare libsumo vs full step, 8/20/40 agents)
+	$(PY) scripts/bench_env.py
+
+clean:  ## remove the virtualenv and outputs
+	rm -rf $(VENV) out build *.egg-info

@@ -1,0 +1,139 @@
+"""`sumo-svo` command line: netgen, rollout, render (training and evaluation commands join later)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .config import ConfigError, EnvConfig, apply_overrides
+from .networks import ScenarioError
+from .sim import SumoError
+
+
+def parse_svo(text: str) -> str:
+    """'random', 'fixed:0.3' or '0.3' -> the EnvConfig.svo string."""
+    value = text.split(":", 1)[1] if text.startswith("fixed:") else text
+    if value == "random":
+        return value
+    try:
+        phi = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--svo {text!r}: use 'random' or 'fixed:PHI' with PHI in [0, 1]") from None
+    if not 0.0 <= phi <= 1.0:
+        raise argparse.ArgumentTypeError(f"--svo {text!r}: PHI must lie in [0, 1]")
+    return str(phi)
+
+
+def add_env_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="bottleneck", help="built-in name (bottleneck, merge) or a scenario folder")
+    p.add_argument("--agents", type=int, default=20, help="agents per episode; 0 draws 8-20 per episode as in training")
+    p.add_argument("--svo", type=parse_svo, default="random", help="'random' (phi ~ U[0,1] per agent) or 'fixed:PHI'")
+    p.add_argument("--background", type=float, default=0.0, help="SUMO background vehicles per hour and route (0 = none)")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="override any EnvConfig field, e.g. --set reward.speed=0.1 --set horizon=60")
+
+
+def env_config(args: argparse.Namespace) -> EnvConfig:
+    cfg = EnvConfig(scenario=args.scenario, n_agents=args.agents or None, svo=args.svo, background_rate=args.background)
+    return apply_overrides(cfg, args.set).validate()
+
+
+def cmd_netgen(args: argparse.Namespace) -> int:
+    from .networks import NETWORKS_DIR, build_network, builtin_scenarios, scenario_dir, stale_differences
+
+    folders = [scenario_dir(s) for s in args.scenarios] or [NETWORKS_DIR / n for n in builtin_scenarios()]
+    status = 0
+    for folder in folders:
+        if args.check:
+            diffs = stale_differences(folder)
+            if diffs:
+                status = 1
+                print(f"{folder.name}: STALE ({len(diffs)} differences), run `sumo-svo netgen {folder.name}`")
+                for d in diffs[:10]:
+                    print(f"  {d}")
+            else:
+                print(f"{folder.name}: up to date")
+        else:
+            print(f"built {build_network(folder)}")
+    return status
+
+
+def cmd_rollout(args: argparse.Namespace) -> int:
+    from .env import SVOEnv
+    from .evaluate import rollout, summarise
+    from .policies import make_policy
+
+    cfg = env_config(args)
+    env = SVOEnv(cfg)
+    try:
+        rows = rollout(env, make_policy(args.policy, args.seed), args.policy, args.episodes, args.seed,
+                       args.csv, args.agents_csv, progress=not args.quiet)
+    finally:
+        env.close()
+    stats = summarise(rows, ("success", "crash", "arrived", "speed"))
+    print(f"{cfg.scenario} / {args.policy}: {args.episodes} episodes, seed {args.seed}")
+    for k, (m, s) in stats.items():
+        print(f"  {k:8s} {m:6.1f} +- {s:4.1f} %")
+    if args.csv:
+        print(f"per-episode rows: {args.csv}")
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from .env import SVOEnv
+    from .policies import make_policy
+    from .render import render_episode
+
+    cfg = env_config(args)
+    if args.fcd:
+        cfg.fcd_output = str(Path(args.fcd).resolve())
+    env = SVOEnv(cfg)
+    try:
+        summary = render_episode(env, make_policy(args.policy, args.seed), args.seed, args.out)
+    finally:
+        env.close()
+    print(json.dumps({"out": args.out, "fcd": args.fcd, **summary}))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="sumo-svo", description="Multi-agent driving with social value orientation on SUMO")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("netgen", help="rebuild .net.xml files from their plain-XML sources with netconvert")
+    p.add_argument("scenarios", nargs="*", help="scenario names or folders (default: all built-in)")
+    p.add_argument("--check", action="store_true", help="only report whether the committed networks match their sources")
+    p.set_defaults(func=cmd_netgen)
+
+    p = sub.add_parser("rollout", help="run a scripted policy and write per-episode metrics")
+    add_env_args(p)
+    p.add_argument("--policy", choices=["random", "idm"], default="idm")
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0, help="episode k uses seed SEED + k")
+    p.add_argument("--csv", help="per-episode CSV path")
+    p.add_argument("--agents-csv", help="per-agent CSV path (one row per agent and episode)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_rollout)
+
+    p = sub.add_parser("render", help="draw one episode as a GIF or PNG; optionally write SUMO FCD for sumo-gui")
+    add_env_args(p)
+    p.add_argument("--policy", choices=["random", "idm"], default="idm")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="episode.gif", help="output .gif (animation) or .png (last frame)")
+    p.add_argument("--fcd", help="also write SUMO floating-car data to this XML file")
+    p.set_defaults(func=cmd_render)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ConfigError, ScenarioError, SumoError) as exc:
+        print(f"sumo-svo: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,248 @@
+"""Configuration dataclasses: one per concern, each field with its unit and meaning.
+
+`EnvConfig` gathers the others. Every dataclass round-trips through plain dicts (`to_dict` /
+`from_dict`), so a run can write its resolved configuration as JSON next to its outputs, and
+the CLI can override any field with `--set section.field=value`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """A configuration value is invalid; the message names the field and how to fix it."""
+
+
+@dataclass
+class VehicleConfig:
+    """Body, kinematic bicycle and PID settings of a learned agent (units in brackets)."""
+
+    length: float = 4.2
+    """Body length [m] (the authors' vehicles are 4.2 m x 2.0 m)."""
+    width: float = 2.0
+    """Body width [m]."""
+    wheelbase: float = 2.6
+    """Distance between the axles [m]; the centre of gravity sits midway."""
+    max_speed: float = 6.0
+    """Target speed for action speed=+1 [m/s]; action -1 maps to 0 m/s."""
+    max_steer: float = math.pi / 4
+    """Steering angle for action steer=+-1 [rad]."""
+    max_accel: float = 5.0
+    """Acceleration limit of the speed controller, both signs [m/s^2]."""
+    max_steer_rate: float = math.pi
+    """Physical steering rate limit [rad/s]."""
+    speed_kp: float = 3.0
+    """Speed PID proportional gain [1/s]: accel = kp*e + ki*int(e) + kd*de/dt."""
+    speed_ki: float = 0.2
+    """Speed PID integral gain [1/s^2]."""
+    speed_kd: float = 0.0
+    """Speed PID derivative gain [-]."""
+    speed_integral_limit: float = 2.0
+    """Anti-windup bound on the integral of the speed error [m]."""
+    steer_kp: float = 12.0
+    """Steering PID proportional gain [1/s]: steer rate = kp*(target - current) + ..."""
+    steer_ki: float = 0.0
+    """Steering PID integral gain [1/s^2]."""
+    steer_kd: float = 0.0
+    """Steering PID derivative gain [-]."""
+
+
+@dataclass
+class RewardConfig:
+    """Individual reward r_i (authors' terms) and SVO mixing over neighbours."""
+
+    collision: float = -5.0
+    """Reward added in the step an agent collides."""
+    departure: float = -5.0
+    """Reward added in the step an agent goes off-road, off-route or into a wrong lane (once, not per kind)."""
+    speed: float = 0.07
+    """Weight of clip((v - v_max/2) / (v_max/2), -1, 1), paid every step."""
+    neighbour_distance: float = 50.0
+    """d: learned agents within this Euclidean distance [m] enter the neighbour mean r^s_i."""
+    no_neighbour: str = "self"
+    """r^s_i when no other agent is within d: "self" (r^s_i = r_i) or "zero" (r^s_i = 0)."""
+
+
+@dataclass
+class EventConfig:
+    """Thresholds of the per-agent outcome classification (authors' definitions)."""
+
+    offroad_box_scale: float = 0.6
+    """Off-road when the agent's box, scaled by this factor about its centre, leaves the drivable area."""
+    offroute_distance: float = 6.0
+    """Off-route when the lateral distance to the agent's global path exceeds this [m]."""
+    wrong_lane_angle: float = math.pi / 2
+    """Wrong lane when, outside junctions, the heading differs from the nearest lane centreline by more than this [rad]."""
+    arrive_distance: float = 3.0
+    """Arrived when the agent's centre is within this of its route's end [m]. Kept above half the body
+    length, so we see the arrival before SUMO (which removes a vehicle whose front passes the route end)."""
+    raster_resolution: float = 0.1
+    """Cell size of the drivable-area and junction rasters used by the off-road and wrong-lane checks [m]."""
+
+
+@dataclass
+class ObservationConfig:
+    """VectorNet element layout (counts are maxima; unused slots are zero and masked)."""
+
+    perception_range: float = 50.0
+    """Elements and vehicles farther than this from the ego [m] are not observed; also the x/y normaliser."""
+    history: int = 10
+    """Decision steps of each vehicle's pose history."""
+    max_vehicles: int = 17
+    """Vehicle elements including the ego (slot 0); the others are the nearest neighbours, nearest first."""
+    max_map_elements: int = 40
+    """Nearest centreline and sideline polylines."""
+    max_route_elements: int = 6
+    """Nearest polylines of the agent's own global path."""
+    points_per_element: int = 10
+    """P: points per static polyline."""
+    point_spacing: float = 2.0
+    """Distance between consecutive points of static polylines [m]."""
+
+
+@dataclass
+class EnvConfig:
+    """One environment: scenario, agents, timing, SUMO options and the sub-configs."""
+
+    scenario: str = "bottleneck"
+    """Built-in scenario name (`networks/<name>/`) or the path of a scenario folder."""
+    n_agents: int | None = None
+    """Fixed number of agents per episode; None draws it uniformly from [min_agents, max_agents]."""
+    min_agents: int = 8
+    """Smallest agent count drawn when n_agents is None."""
+    max_agents: int = 20
+    """Largest agent count drawn when n_agents is None; also the size of PettingZoo's possible_agents."""
+    svo: str = "random"
+    """"random" draws phi ~ U[0, 1] per agent and episode; a number in [0, 1] gives every agent that SVO."""
+    decision_dt: float = 0.25
+    """Time between decisions [s] (4 Hz, as the authors)."""
+    control_dt: float = 0.025
+    """Integration step of the PID + bicycle model inside a decision [s] (40 Hz)."""
+    horizon: int = 100
+    """Decisions per episode (100 x 0.25 s = 25 s)."""
+    spawn_speed: tuple[float, float] = (0.0, 3.0)
+    """Initial speed range [m/s], drawn uniformly per agent."""
+    spawn_jitter: float = 1.0
+    """Longitudinal jitter of spawn positions around their slot [m] (kept below the slot gap)."""
+    background_rate: float = 0.0
+    """SUMO-driven background vehicles per hour and route (0 = none)."""
+    background_speed: float = 6.0
+    """Maximum speed of background vehicles [m/s]."""
+    collision_action: str = "warn"
+    """SUMO --collision.action; only "warn" keeps collisions of moveToXY vehicles observable."""
+    fcd_output: str | None = None
+    """Path of a SUMO FCD XML output for replay in sumo-gui (None = off)."""
+    gui: bool = False
+    """Run sumo-gui through traci instead of libsumo (needs a display)."""
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    events: EventConfig = field(default_factory=EventConfig)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+
+    def validate(self) -> "EnvConfig":
+        """Raise ConfigError naming the first invalid field; returns self for chaining."""
+        if self.n_agents is not None and self.n_agents < 1:
+            raise ConfigError(f"n_agents={self.n_agents}: need at least 1 agent (or None to draw 8-20)")
+        if not 1 <= self.min_agents <= self.max_agents:
+            raise ConfigError(f"min_agents={self.min_agents}, max_agents={self.max_agents}: need 1 <= min <= max")
+        if self.n_agents is not None and self.n_agents > self.max_agents:
+            self.max_agents = self.n_agents
+        if self.svo != "random":
+            try:
+                value = float(self.svo)
+            except ValueError:
+                raise ConfigError(f"svo={self.svo!r}: use 'random' or a number in [0, 1]") from None
+            if not 0.0 <= value <= 1.0:
+                raise ConfigError(f"svo={self.svo!r}: a fixed SVO must lie in [0, 1]")
+        steps = self.decision_dt / self.control_dt
+        if self.control_dt <= 0 or abs(steps - round(steps)) > 1e-9:
+            raise ConfigError(
+                f"decision_dt={self.decision_dt} must be a positive multiple of control_dt={self.control_dt}"
+            )
+        if round(self.decision_dt * 1000) != self.decision_dt * 1000:
+            raise ConfigError(f"decision_dt={self.decision_dt}: SUMO counts whole milliseconds")
+        if self.horizon < 1:
+            raise ConfigError(f"horizon={self.horizon}: need at least one decision")
+        if self.collision_action != "warn":
+            raise ConfigError(
+                f"collision_action={self.collision_action!r}: only 'warn' is allowed. With 'teleport' SUMO misses "
+                "collisions of moveToXY-controlled vehicles (eclipse-sumo/sumo#6327), 'none' skips the check "
+                "altogether and 'remove' never removes remote-controlled vehicles"
+            )
+        if self.reward.no_neighbour not in ("self", "zero"):
+            raise ConfigError(f"reward.no_neighbour={self.reward.no_neighbour!r}: use 'self' or 'zero'")
+        if self.observation.max_vehicles < 1 or self.observation.history < 1:
+            raise ConfigError("observation.max_vehicles and observation.history must be >= 1")
+        if self.observation.points_per_element < 2:
+            raise ConfigError("observation.points_per_element must be >= 2")
+        lo, hi = self.spawn_speed
+        if not 0 <= lo <= hi <= self.vehicle.max_speed:
+            raise ConfigError(f"spawn_speed={self.spawn_speed}: need 0 <= low <= high <= vehicle.max_speed")
+        return self
+
+    @property
+    def substeps(self) -> int:
+        """Control steps per decision."""
+        return int(round(self.decision_dt / self.control_dt))
+
+    def fixed_svo(self) -> float | None:
+        """The shared SVO when `svo` is fixed, else None."""
+        return None if self.svo == "random" else float(self.svo)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "EnvConfig":
+        return _from_dict(cls, data)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True)
+
+
+def _from_dict(cls: type, data: dict[str, Any]) -> Any:
+    """Build dataclass `cls` from a (possibly partial) nested dict; unknown keys are errors."""
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        if key not in names:
+            raise ConfigError(f"{cls.__name__} has no field {key!r}; known fields: {', '.join(sorted(names))}")
+        default = getattr(cls(), key)
+        if dataclasses.is_dataclass(default) and isinstance(value, dict):
+            kwargs[key] = _from_dict(type(default), value)
+        elif isinstance(default, tuple) and isinstance(value, list):
+            kwargs[key] = tuple(value)
+        else:
+            kwargs[key] = value
+    return cls(**kwargs)
+
+
+def apply_overrides(config: Any, overrides: list[str]) -> Any:
+    """Apply `section.field=value` strings (value parsed as JSON when it parses, else a string)."""
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"override {item!r}: expected the form section.field=value, e.g. reward.speed=0.1")
+        path, raw = item.split("=", 1)
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        target = config
+        parts = path.split(".")
+        for part in parts[:-1]:
+            if not hasattr(target, part):
+                raise ConfigError(f"override {item!r}: no section {part!r}")
+            target = getattr(target, part)
+        if not dataclasses.is_dataclass(target) or parts[-1] not in {f.name for f in dataclasses.fields(target)}:
+            raise ConfigError(f"override {item!r}: no field {parts[-1]!r} in {type(target).__name__}")
+        current = getattr(target, parts[-1])
+        if isinstance(current, float) and isinstance(value, int):
+            value = float(value)
+        if isinstance(current, tuple) and isinstance(value, list):
+            value = tuple(value)
+        setattr(target, parts[-1], value)
+    return config

@@ -1,0 +1,89 @@
+"""Vehicle motion of the learned agents: action mapping, PID controllers and a kinematic bicycle model.
+
+All state is held in arrays over agents and advanced with numpy; SUMO only receives the resulting
+poses (see sim.py). The bicycle model is referenced at the centre of gravity, midway between the
+axles (Rajamani, "Vehicle Dynamics and Control", 2.2):
+
+    beta  = atan(l_r / L * tan(delta))          slip angle at the centre of gravity
+    x'    = v cos(theta + beta)
+    y'    = v sin(theta + beta)
+    theta'= v / l_r * sin(beta)
+    v'    = a
+
+so a constant steering angle delta drives a circle of radius l_r / sin(beta).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .config import VehicleConfig
+
+
+def action_to_targets(actions: np.ndarray, cfg: VehicleConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Map actions (N, 2) in [-1, 1] to target speed [0, max_speed] m/s and steering [-max_steer, max_steer] rad."""
+    a = np.clip(actions, -1.0, 1.0)
+    return (a[:, 0] + 1.0) * 0.5 * cfg.max_speed, a[:, 1] * cfg.max_steer
+
+
+def targets_to_action(speed: np.ndarray, steer: np.ndarray, cfg: VehicleConfig) -> np.ndarray:
+    """Inverse of `action_to_targets` (clipped to [-1, 1]): (N, 2)."""
+    return np.clip(np.stack([2.0 * speed / cfg.max_speed - 1.0, steer / cfg.max_steer], axis=1), -1.0, 1.0)
+
+
+class AgentDynamics:
+    """Bicycle-model agents under PID control.
+
+    poses: (N, 4) float64 [x, y, heading, speed] of the centre of gravity (heading in rad, CCW from +x).
+    steer: (N,) current steering angle [rad].
+    """
+
+    def __init__(self, poses: np.ndarray, cfg: VehicleConfig):
+        self.cfg = cfg
+        self.poses = np.array(poses, dtype=np.float64)
+        n = len(self.poses)
+        self.steer = np.zeros(n)
+        self._speed_integral = np.zeros(n)
+        self._speed_prev_error = np.full(n, np.nan)  # NaN = no derivative in the first control step
+        self._steer_integral = np.zeros(n)
+        self._steer_prev_error = np.full(n, np.nan)
+
+    def step(self, target_speed: np.ndarray, target_steer: np.ndarray, dt: float, substeps: int, active: np.ndarray | None = None) -> None:
+        """Advance `substeps` control steps of `dt` seconds towards the targets; inactive rows stay put."""
+        cfg = self.cfg
+        lr = cfg.wheelbase / 2
+        half_ratio = lr / cfg.wheelbase
+        mask = np.ones(len(self.poses), dtype=bool) if active is None else active
+        x, y, th, v = (self.poses[:, i].copy() for i in range(4))
+        kd_v, kd_s = cfg.speed_kd != 0.0, cfg.steer_kd != 0.0
+        ki_s = cfg.steer_ki != 0.0
+        steer = self.steer
+        for _ in range(substeps):
+            # Speed PID -> acceleration, with anti-windup on the integral.
+            e = target_speed - v
+            self._speed_integral = np.clip(self._speed_integral + e * dt, -cfg.speed_integral_limit, cfg.speed_integral_limit)
+            u = cfg.speed_kp * e + cfg.speed_ki * self._speed_integral
+            if kd_v:  # no derivative kick in the first control step of an agent (no previous error yet)
+                u += cfg.speed_kd * np.where(np.isnan(self._speed_prev_error), 0.0, (e - self._speed_prev_error) / dt)
+                self._speed_prev_error = e
+            accel = np.clip(u, -cfg.max_accel, cfg.max_accel)
+            # Steering PID -> steering rate, limited by the actuator.
+            es = target_steer - steer
+            w = cfg.steer_kp * es
+            if ki_s:
+                self._steer_integral = self._steer_integral + es * dt
+                w += cfg.steer_ki * self._steer_integral
+            if kd_s:
+                w += cfg.steer_kd * np.where(np.isnan(self._steer_prev_error), 0.0, (es - self._steer_prev_error) / dt)
+                self._steer_prev_error = es
+            steer = np.clip(steer + np.clip(w, -cfg.max_steer_rate, cfg.max_steer_rate) * dt, -cfg.max_steer, cfg.max_steer)
+            # Kinematic bicycle, semi-implicit Euler (new speed and steering move the body). No reversing.
+            v = np.maximum(v + accel * dt, 0.0)
+            beta = np.arctan(half_ratio * np.tan(steer))
+            step = v * dt
+            x = x + step * np.cos(th + beta)
+            y = y + step * np.sin(th + beta)
+            th = th + step / lr * np.sin(beta)
+        self.steer = np.where(mask, steer, self.steer)
+        th = (th + np.pi) % (2 * np.pi) - np.pi
+        new = np.stack([x, y, th, v], axis=1)
+        self.poses[mask] = new[mask]

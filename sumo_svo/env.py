@@ -1,0 +1,327 @@
+"""The environment: `SVOEnv`, a batched core over all agents (for trainers), and `SVOParallelEnv`,
+the PettingZoo ParallelEnv view of it (dicts keyed by agent id).
+
+One step (decision_dt = 0.25 s): actions (N, 2) -> PID + bicycle model integrated at control_dt in
+numpy -> one moveToXY per live agent -> one SUMO step (background traffic reacts) -> outcomes ->
+rewards (SVO-mixed) -> observations. SUMO is stepped once per decision because only the agents'
+sub-step motion needs 40 Hz, and that is ours; see README "Timing".
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+
+from . import dynamics as dyn
+from .config import ConfigError, EnvConfig
+from .events import CRASH_KINDS, Outcome, classify
+from .features import FeatureBuilder, VehicleHistory
+from .reward import individual_reward, neighbour_mask, svo_mix
+from .scenario import load_scenario
+from .sim import AGENT_PREFIX, SumoBridge
+
+EVENT_KINDS = CRASH_KINDS + ("arrived", "removed_by_sumo")
+"""Per-agent termination events; "removed_by_sumo" = SUMO dropped the agent (never silently)."""
+
+
+class EnvFinishedError(RuntimeError):
+    """step() was called on an episode that has ended; call reset()."""
+
+
+class ActionError(ValueError):
+    """Actions of the wrong shape, or containing NaN/inf."""
+
+
+@dataclass
+class StepResult:
+    """Arrays over all N agents of the episode; rows of agents that were not active are zero/False."""
+
+    obs: dict[str, np.ndarray]
+    reward: np.ndarray  # (N,) SVO-mixed R_i
+    terminated: np.ndarray  # (N,) bool
+    truncated: np.ndarray  # (N,) bool
+    active: np.ndarray  # (N,) bool: agents that acted in this step (the rows that mean something)
+    info: dict
+
+
+class SVOEnv:
+    """Batched multi-agent environment. All per-agent quantities are arrays over the episode's N agents."""
+
+    metadata = {"name": "sumo_svo_v0"}
+
+    def __init__(self, config: EnvConfig | None = None, **overrides):
+        cfg = config or EnvConfig()
+        for key, value in overrides.items():
+            if not hasattr(cfg, key):
+                raise ConfigError(f"unknown environment option {key!r}; see sumo_svo.config.EnvConfig")
+            setattr(cfg, key, value)
+        self.cfg = cfg.validate()
+        self.scenario = load_scenario(cfg.scenario, cfg.events, cfg.observation)
+        most = cfg.n_agents if cfg.n_agents is not None else cfg.max_agents
+        if most > self.scenario.capacity:
+            raise ConfigError(
+                f"{most} agents requested but the spawn zones of scenario {self.scenario.name!r} hold "
+                f"{self.scenario.capacity}; ask for at most {self.scenario.capacity} agents or add [[spawn]] zones"
+            )
+        self.features = FeatureBuilder(self.scenario, cfg.observation, cfg.vehicle)
+        self.observation_space = self.features.space
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.bridge = SumoBridge(self.scenario, cfg)
+        self.np_random, _ = seeding.np_random(None)
+        self._done = True
+        self.n = 0
+
+    # ------------------------------------------------------------------ episode set-up
+    def reset(self, seed: int | None = None) -> tuple[dict[str, np.ndarray], dict]:
+        """Start an episode: draw the agent count, spawn slots, routes and SVOs, restart SUMO."""
+        if seed is not None:
+            self.np_random, _ = seeding.np_random(seed)
+        cfg, sc, rng = self.cfg, self.scenario, self.np_random
+        n = cfg.n_agents if cfg.n_agents is not None else int(rng.integers(cfg.min_agents, cfg.max_agents + 1))
+        slots = rng.choice(sc.capacity, size=n, replace=False)
+        route_index = np.array([sc.spawn_routes[s][int(rng.integers(len(sc.spawn_routes[s])))] for s in slots])
+        fixed = cfg.fixed_svo()
+        svo = np.full(n, fixed) if fixed is not None else rng.uniform(0.0, 1.0, n)
+        heading = sc.spawn_heading[slots]
+        shift = rng.uniform(-cfg.spawn_jitter, cfg.spawn_jitter, n)
+        xy = sc.spawn_xy[slots] + shift[:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=1)
+        speed = rng.uniform(cfg.spawn_speed[0], cfg.spawn_speed[1], n)
+        sumo_seed = int(rng.integers(0, 2**31 - 1))
+        poses = np.concatenate([xy, heading[:, None], speed[:, None]], axis=1)
+
+        self.n = n
+        self.agent_ids = [f"{AGENT_PREFIX}{i}" for i in range(n)]
+        self.route_index = route_index
+        self.svo = svo
+        self.sumo_seed = sumo_seed
+        self.t = 0
+        self.active = np.ones(n, dtype=bool)
+        self.dynamics = dyn.AgentDynamics(poses, cfg.vehicle)
+        self.history = VehicleHistory(n, cfg.observation.history)
+        self.history.push(poses, self.active, [], np.zeros((0, 4)))
+        self.background_ids: list[str] = []
+        self.background_poses = np.zeros((0, 4))
+        self._events = {k: np.full(n, -1, dtype=np.int64) for k in EVENT_KINDS}  # step of each event, -1 = never
+        self._speed_sum = np.zeros(n)
+        self._steps_alive = np.zeros(n, dtype=np.int64)
+        self._return = np.zeros(n)
+
+        self.bridge.start(sumo_seed)
+        self.bridge.add_agents(self.agent_ids, route_index, poses)
+        self._done = False
+        obs, neighbours = self.features.build(self.history, self.active, svo, route_index)
+        self.neighbour_index = neighbours
+        info = {"svo": svo.copy(), "route_index": route_index.copy(), "neighbour_index": neighbours, "sumo_seed": sumo_seed}
+        return obs, info
+
+    # ------------------------------------------------------------------ stepping
+    def _check_actions(self, actions: np.ndarray) -> np.ndarray:
+        actions = np.asarray(actions, dtype=np.float64)
+        if actions.shape != (self.n, 2):
+            raise ActionError(
+                f"actions have shape {actions.shape}, expected ({self.n}, 2): one [speed, steer] row per agent of the "
+                "episode (rows of finished agents are ignored)"
+            )
+        bad = ~np.isfinite(actions).all(axis=1) & self.active
+        if bad.any():
+            names = [self.agent_ids[i] for i in np.flatnonzero(bad)]
+            raise ActionError(f"actions contain NaN or inf for {names}; out-of-range values are clipped to [-1, 1], non-finite ones are refused")
+        return np.where(np.isfinite(actions), actions, 0.0)
+
+    def step(self, actions: np.ndarray) -> StepResult:
+        """Advance one decision for all active agents. actions: (N, 2) in [-1, 1] (clipped), rows of inactive agents ignored."""
+        if self._done:
+            raise EnvFinishedError("the episode has ended (or never started): call reset() before step()")
+        cfg = self.cfg
+        actions = self._check_actions(actions)
+        acting = self.active.copy()
+        ids = [self.agent_ids[i] for i in np.flatnonzero(acting)]
+
+        target_speed, target_steer = dyn.action_to_targets(actions, cfg.vehicle)
+        self.dynamics.step(target_speed, target_steer, cfg.control_dt, cfg.substeps, acting)
+        poses = self.dynamics.poses
+        self.bridge.move_agents(ids, poses[acting])
+        readout = self.bridge.step(ids)
+        self.t += 1
+        self.background_ids, self.background_poses = readout.background_ids, readout.background_poses
+
+        index = {a: i for i, a in enumerate(self.agent_ids)}
+        removed = np.zeros(self.n, dtype=bool)
+        sumo_arrived = np.zeros(self.n, dtype=bool)
+        for vid in readout.missing:
+            (sumo_arrived if vid in readout.arrived else removed)[index[vid]] = True
+        sumo_pairs = np.zeros(self.n, dtype=bool)
+        for a, b in readout.sumo_collisions:
+            for me, other in ((a, b), (b, a)):
+                if me in index and not other.startswith(AGENT_PREFIX):
+                    sumo_pairs[index[me]] = True
+
+        outcome = classify(self.scenario, poses, self.route_index, acting, self.background_poses, cfg.vehicle, cfg.events, sumo_pairs)
+        outcome.arrived |= sumo_arrived & ~outcome.crash
+        removed &= ~(outcome.crash | outcome.arrived)
+
+        speed = poses[:, 3]
+        parts = individual_reward(outcome, speed, cfg.reward, cfg.vehicle)
+        nbr = neighbour_mask(poses[:, :2], acting, cfg.reward.neighbour_distance)
+        reward, r_s = svo_mix(parts["total"], self.svo, nbr, cfg.reward.no_neighbour)
+        reward = np.where(acting, reward, 0.0)
+
+        terminated = (outcome.crash | outcome.arrived | removed) & acting
+        truncated = acting & ~terminated & (self.t >= cfg.horizon)
+        self._record(outcome, removed, speed, acting, reward)
+
+        finished = [self.agent_ids[i] for i in np.flatnonzero(terminated & ~removed & ~sumo_arrived)]
+        self.bridge.remove_agents(finished)
+        self.active = acting & ~terminated & ~truncated
+        self._done = not self.active.any()
+
+        self.history.push(poses, acting & ~removed, self.background_ids, self.background_poses)
+        obs, neighbours = self.features.build(self.history, acting, self.svo, self.route_index)
+        self.neighbour_index = neighbours
+        info = {
+            "events": {k: getattr(outcome, k) & acting for k in CRASH_KINDS + ("arrived",)} | {"removed_by_sumo": removed},
+            "reward_terms": {k: np.where(acting, v, 0.0) for k, v in parts.items()} | {"neighbour_mean": r_s},
+            "neighbour_index": neighbours,
+            "progress": outcome.progress,
+            "t": self.t,
+        }
+        return StepResult(obs, reward, terminated, truncated, acting, info)
+
+    def _record(self, outcome: Outcome, removed: np.ndarray, speed: np.ndarray, acting: np.ndarray, reward: np.ndarray) -> None:
+        for k in EVENT_KINDS:
+            flag = removed if k == "removed_by_sumo" else getattr(outcome, k)
+            first = flag & acting & (self._events[k] < 0)
+            self._events[k][first] = self.t
+        self._speed_sum += np.where(acting, np.clip(speed / self.cfg.vehicle.max_speed, 0.0, 1.0), 0.0)
+        self._steps_alive += acting
+        self._return += reward
+
+    # ------------------------------------------------------------------ results
+    @property
+    def done(self) -> bool:
+        return self._done
+
+    def agent_results(self) -> dict[str, np.ndarray]:
+        """Per-agent outcome of the episode so far: (N,) arrays."""
+        ev = {k: v >= 0 for k, v in self._events.items()}
+        crashed = np.zeros(self.n, dtype=bool)
+        for k in CRASH_KINDS:
+            crashed |= ev[k]
+        out = {
+            "success": ~crashed & ~ev["removed_by_sumo"],
+            "crash": crashed,
+            **ev,
+            "speed": self._speed_sum / np.maximum(self._steps_alive, 1),
+            "steps": self._steps_alive.copy(),
+            "return": self._return.copy(),
+        }
+        out.update({f"{k}_step": v.copy() for k, v in self._events.items()})
+        return out
+
+    def episode_summary(self) -> dict[str, float]:
+        """Rates over the episode's agents (fractions in [0, 1]) and the normalised speed."""
+        res = self.agent_results()
+        summary = {k: float(np.mean(res[k])) for k in ("success", "crash") + EVENT_KINDS}
+        summary["speed"] = float(np.mean(res["speed"]))
+        summary["steps"] = int(self.t)
+        summary["n_agents"] = int(self.n)
+        return summary
+
+    def close(self) -> None:
+        """Close SUMO; calling it twice is fine."""
+        self._done = True
+        self.bridge.close()
+
+
+class SVOParallelEnv(ParallelEnv):
+    """PettingZoo ParallelEnv over `SVOEnv`: observations, rewards, ... as dicts keyed by agent id."""
+
+    metadata = {"name": "sumo_svo_v0", "render_modes": [], "is_parallelizable": True}
+
+    def __init__(self, config: EnvConfig | None = None, **overrides):
+        self.core = SVOEnv(config, **overrides)
+        cfg = self.core.cfg
+        most = cfg.n_agents if cfg.n_agents is not None else cfg.max_agents
+        self.possible_agents = [f"{AGENT_PREFIX}{i}" for i in range(most)]
+        self.agents: list[str] = []
+        self._obs_space = self.core.observation_space
+        self._act_space = self.core.action_space
+        self.observation_spaces = {a: self._obs_space for a in self.possible_agents}
+        self.action_spaces = {a: self._act_space for a in self.possible_agents}
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self._obs_space
+
+    def action_space(self, agent: str) -> spaces.Space:
+        return self._act_space
+
+    @staticmethod
+    def _row(obs: dict[str, np.ndarray], i: int) -> dict[str, np.ndarray]:
+        return {k: v[i] for k, v in obs.items()}
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        obs, info = self.core.reset(seed=seed)
+        self.agents = list(self.core.agent_ids)
+        infos = {
+            a: {"svo": float(info["svo"][i]), "route": self.core.scenario.routes[info["route_index"][i]].id,
+                "neighbours": self._neighbour_ids(info["neighbour_index"][i])}
+            for i, a in enumerate(self.agents)
+        }
+        return {a: self._row(obs, i) for i, a in enumerate(self.agents)}, infos
+
+    def _neighbour_ids(self, row: np.ndarray) -> list[str]:
+        return [self.core.agent_ids[j] for j in row[1:] if j >= 0]
+
+    def step(self, actions: dict[str, np.ndarray]):
+        core = self.core
+        if core.done:
+            raise EnvFinishedError("the episode has ended: call reset() before step()")
+        unknown = set(actions) - set(self.agents)
+        missing = set(self.agents) - set(actions)
+        if unknown or missing:
+            raise ActionError(
+                f"actions must have one entry per live agent: missing {sorted(missing)}, not live {sorted(unknown)}"
+            )
+        batch = np.zeros((core.n, 2))
+        for a, act in actions.items():
+            act = np.asarray(act, dtype=np.float64)
+            if act.shape != (2,):
+                raise ActionError(f"action of {a} has shape {act.shape}, expected (2,) = [speed, steer]")
+            batch[int(a[len(AGENT_PREFIX):])] = act
+        res = core.step(batch)
+        rows = np.flatnonzero(res.active)
+        obs, rew, term, trunc, infos = {}, {}, {}, {}, {}
+        for i in rows:
+            a = core.agent_ids[i]
+            obs[a] = self._row(res.obs, i)
+            rew[a] = float(res.reward[i])
+            term[a] = bool(res.terminated[i])
+            trunc[a] = bool(res.truncated[i])
+            events = [k for k, v in res.info["events"].items() if v[i]]
+            infos[a] = {
+                "events": events,
+                "reason": events[0] if events else ("horizon" if trunc[a] else None),
+                "reward_terms": {k: float(v[i]) for k, v in res.info["reward_terms"].items()},
+                "neighbours": self._neighbour_ids(res.info["neighbour_index"][i]),
+            }
+        self.agents = [a for a in self.agents if not (term[a] or trunc[a])]
+        return obs, rew, term, trunc, infos
+
+    def state(self) -> np.ndarray:
+        """Global state: the (N, 4) poses [x, y, heading, speed] of all agents of the episode."""
+        return self.core.dynamics.poses.astype(np.float32)
+
+    def close(self) -> None:
+        self.core.close()
+
+
+def parallel_env(scenario: str = "bottleneck", n_agents: int | None = 20, **options) -> SVOParallelEnv:
+    """PettingZoo-style factory: `sumo_svo.parallel_env(scenario="bottleneck", n_agents=20, svo="random", ...)`.
+
+    `scenario` is a built-in name or a scenario folder; other keywords are EnvConfig fields.
+    """
+    cfg = EnvConfig(scenario=str(scenario), n_agents=n_agents)
+    return SVOParallelEnv(cfg, **options)

@@ -1,0 +1,101 @@
+"""Rollouts of any policy over the batched core, with per-episode (and per-agent) metric rows.
+
+A policy is anything with `__call__(env) -> (N, 2) actions` (and optionally `reset(seed)`);
+episode k of a run with seed S is reset with seed S + k, so each row can be replayed on its own.
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from .env import SVOEnv
+from .metrics import AGENT_COLUMNS, EPISODE_COLUMNS, CsvLog, run_metadata
+
+RATE_KEYS = ("success", "arrived", "crash", "collision", "offroad", "offroute", "wrong_lane", "removed_by_sumo")
+
+
+@dataclass
+class EpisodeResult:
+    seed: int
+    summary: dict  # rates in [0, 1], speed in [0, 1], steps, n_agents
+    agents: dict  # (N,) arrays from SVOEnv.agent_results()
+    wall_s: float
+
+
+def run_episode(env: SVOEnv, policy: Callable, seed: int, on_step: Callable | None = None) -> EpisodeResult:
+    """Play one episode from `reset(seed)` to its end; `on_step(env, result)` sees the state after the
+    reset (result None) and after every step."""
+    start = time.perf_counter()
+    env.reset(seed=seed)
+    if hasattr(policy, "reset"):
+        policy.reset(seed)
+    if on_step is not None:
+        on_step(env, None)
+    while not env.done:
+        result = env.step(policy(env))
+        if on_step is not None:
+            on_step(env, result)
+    return EpisodeResult(seed, env.episode_summary(), env.agent_results(), time.perf_counter() - start)
+
+
+def episode_row(k: int, res: EpisodeResult, scenario: str, policy: str, svo_setting: str) -> dict:
+    row = {"episode": k, "scenario": scenario, "policy": policy, "seed": res.seed, "n_agents": res.summary["n_agents"],
+           "svo_setting": svo_setting}
+    row.update({key: 100.0 * res.summary[key] for key in RATE_KEYS})
+    row.update({"speed": 100.0 * res.summary["speed"], "steps": res.summary["steps"], "wall_s": res.wall_s})
+    return row
+
+
+def agent_rows(k: int, res: EpisodeResult, env: SVOEnv) -> Iterator[dict]:
+    a = res.agents
+    for i, vid in enumerate(env.agent_ids):
+        row = {"episode": k, "seed": res.seed, "agent": vid, "svo": float(env.svo[i]),
+               "route": env.scenario.routes[env.route_index[i]].id, "success": int(a["success"][i]),
+               "arrived": int(a["arrived"][i]), "speed": float(a["speed"][i]), "steps": int(a["steps"][i])}
+        row.update({f"{k2}_step": int(a[f"{k2}_step"][i]) for k2 in ("collision", "offroad", "offroute", "wrong_lane", "arrived", "removed_by_sumo")})
+        yield row
+
+
+def rollout(
+    env: SVOEnv,
+    policy: Callable,
+    policy_name: str,
+    episodes: int,
+    seed: int,
+    csv_path: str | None = None,
+    agents_csv_path: str | None = None,
+    progress: bool = True,
+    metadata: dict | None = None,
+) -> list[dict]:
+    """Run `episodes` episodes; write one CSV row per episode (and per agent) as each ends. Returns the rows."""
+    from tqdm import tqdm
+
+    meta = run_metadata(config=env.cfg.to_dict(), seed=seed, policy=policy_name, **(metadata or {}))
+    ep_log = CsvLog(csv_path, EPISODE_COLUMNS, meta) if csv_path else None
+    ag_log = CsvLog(agents_csv_path, AGENT_COLUMNS, meta) if agents_csv_path else None
+    rows = []
+    bar = tqdm(range(episodes), disable=not progress, desc=f"{env.scenario.name}/{policy_name}", unit="ep")
+    try:
+        for k in bar:
+            res = run_episode(env, policy, seed + k)
+            row = episode_row(k, res, env.scenario.name, policy_name, env.cfg.svo)
+            rows.append(row)
+            if ep_log:
+                ep_log.write(row)
+            if ag_log:
+                for r in agent_rows(k, res, env):
+                    ag_log.write(r)
+            bar.set_postfix(success=f"{np.mean([r['success'] for r in rows]):.1f}%", crash=f"{np.mean([r['crash'] for r in rows]):.1f}%")
+    finally:
+        for log in (ep_log, ag_log):
+            if log:
+                log.close()
+    return rows
+
+
+def summarise(rows: list[dict], keys: tuple[str, ...] = ("success", "crash", "speed")) -> dict[str, tuple[float, float]]:
+    """Mean and standard deviation over episodes of each metric (percent)."""
+    return {k: (float(np.mean([r[k] for r in rows])), float(np.std([r[k] for r in rows]))) for k in keys}

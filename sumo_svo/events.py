@@ -1,0 +1,116 @@
+"""Per-agent outcome classification after each decision step, batched over agents.
+
+Definitions (the authors', see README "Outcomes"):
+- collision: the oriented boxes of two vehicles intersect (agents with agents and with SUMO
+  background vehicles); a collision SUMO itself reports between an agent and a background
+  vehicle counts too;
+- off-road: the agent's box, scaled by `offroad_box_scale` (0.6) about its centre, is not inside the
+  drivable area (corners and edge midpoints tested against a raster of lanes and junctions);
+- off-route: lateral distance to the agent's global path > `offroute_distance` (6 m);
+- wrong lane: outside junctions, the heading differs from the nearest lane centreline's by more than
+  `wrong_lane_angle` (90 degrees);
+- arrived: progress along the global path within `arrive_distance` of the route's destination (only
+  without a crash).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import geometry
+from .config import EventConfig, VehicleConfig
+from .scenario import Scenario
+
+CRASH_KINDS = ("collision", "offroad", "offroute", "wrong_lane")
+
+
+@dataclass
+class Outcome:
+    """Events of one step, (N,) arrays over all agents of the episode (False for inactive agents)."""
+
+    collision: np.ndarray
+    offroad: np.ndarray
+    offroute: np.ndarray
+    wrong_lane: np.ndarray
+    arrived: np.ndarray
+    progress: np.ndarray  # (N,) arc length along the route [m]
+    lateral: np.ndarray  # (N,) distance to the route polyline [m]
+
+    @property
+    def departure(self) -> np.ndarray:
+        """Off-road, off-route or wrong lane."""
+        return self.offroad | self.offroute | self.wrong_lane
+
+    @property
+    def crash(self) -> np.ndarray:
+        return self.collision | self.departure
+
+
+def collisions(
+    poses: np.ndarray, active: np.ndarray, background: np.ndarray, vehicle: VehicleConfig, sumo_pairs: np.ndarray | None = None
+) -> np.ndarray:
+    """(N,) bool: active agents whose box overlaps another active agent's or a background vehicle's.
+
+    poses: (N, >=3) centre poses; active: (N,) bool; background: (B, >=3); sumo_pairs: (N,) bool extra
+    flags from SUMO's own agent-vs-background collision check.
+    """
+    n = len(poses)
+    hit = np.zeros(n, dtype=bool)
+    idx = np.flatnonzero(active)
+    if len(idx) == 0:
+        return hit
+    boxes = geometry.box_corners(poses[idx, :2], poses[idx, 2], vehicle.length, vehicle.width)
+    # Only pairs closer than a body diagonal can touch: run the exact test on those alone.
+    reach = np.hypot(vehicle.length, vehicle.width)
+    if len(idx) > 1:
+        d = np.linalg.norm(poses[idx, None, :2] - poses[None, idx, :2], axis=-1)
+        i, j = np.nonzero(np.triu(d < reach, k=1))
+        if len(i):
+            over = geometry.box_pairs_overlap(boxes[i], boxes[j])
+            hit[idx[i[over]]] = True
+            hit[idx[j[over]]] = True
+    if len(background):
+        d = np.linalg.norm(poses[idx, None, :2] - background[None, :, :2], axis=-1)
+        i, j = np.nonzero(d < reach)
+        if len(i):
+            bg_boxes = geometry.box_corners(background[j, :2], background[j, 2], vehicle.length, vehicle.width)
+            over = geometry.box_pairs_overlap(boxes[i], bg_boxes)
+            hit[idx[i[over]]] = True
+    if sumo_pairs is not None:
+        hit |= sumo_pairs & active
+    return hit
+
+
+def classify(
+    scenario: Scenario,
+    poses: np.ndarray,
+    route_index: np.ndarray,
+    active: np.ndarray,
+    background: np.ndarray,
+    vehicle: VehicleConfig,
+    cfg: EventConfig,
+    sumo_pairs: np.ndarray | None = None,
+) -> Outcome:
+    """Classify every active agent's state after a step. poses (N, 4) centre [x, y, heading, speed]."""
+    xy, heading = poses[:, :2], poses[:, 2]
+    hit = collisions(poses, active, background, vehicle, sumo_pairs)
+
+    probe = geometry.box_edge_points(xy, heading, vehicle.length * cfg.offroad_box_scale, vehicle.width * cfg.offroad_box_scale)
+    offroad = ~scenario.drivable.lookup(probe).all(axis=1)
+
+    pts, cum, valid, goal = scenario.route_arrays
+    lateral, progress, _ = geometry.project_on_polylines(xy, pts[route_index], cum[route_index], valid[route_index])
+    offroute = lateral > cfg.offroute_distance
+
+    dist, _, _ = geometry.point_segment_distance(xy[:, None, :], scenario.lane_seg_a[None], scenario.lane_seg_b[None])
+    nearest = np.argmin(dist, axis=1)
+    diff = np.abs(geometry.wrap_angle(heading - scenario.lane_seg_heading[nearest]))
+    wrong_lane = (diff > cfg.wrong_lane_angle) & ~scenario.junction.lookup(xy)
+
+    crash = hit | offroad | offroute | wrong_lane
+    arrived = (progress >= goal[route_index] - cfg.arrive_distance) & ~crash
+    off = ~active
+    for arr in (hit, offroad, offroute, wrong_lane, arrived):
+        arr[off] = False
+    return Outcome(hit, offroad, offroute, wrong_lane, arrived, progress, lateral)

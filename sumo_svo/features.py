@@ -1,0 +1,231 @@
+"""VectorNet observations in each agent's own frame, built for all agents at once.
+
+Per agent (shapes with V = max_vehicles, H = history, S = max_map_elements + max_route_elements,
+P = points_per_element):
+
+- "vehicles"      (V, H, 7) float32 [x, y, heading, speed, svo, element_index, step_index]
+                  slot 0 is the ego, slots 1.. the nearest vehicles (agents and background) within
+                  the perception range, nearest first; step H-1 is the current step.
+- "vehicles_mask" (V, H) bool: True where a pose exists (padding and not-yet-seen steps are False).
+- "vehicle_type"  (V,) int8: 0 ego, 1 learned agent, 2 SUMO background vehicle (padding 0, masked).
+- "static"        (S, P, 6) float32 [x, y, heading, lane_width, element_index, point_index]
+                  the nearest centreline/sideline pieces (first max_map_elements slots), then the
+                  nearest pieces of the agent's own global path.
+- "static_mask"   (S, P) bool.
+- "static_type"   (S,) int8: 0 centreline, 1 sideline, 2 route.
+
+Normalisation: x, y by the perception range (clipped to [-2, 2]); heading relative to the ego by pi;
+speed by v_max (clipped to [0, 2]); lane width by 5 m; element and step/point indices by their maximum,
+so every feature lies in [-2, 2]. Background vehicles have svo 0 (unknown; their type tells them apart).
+The recognition policy uses the same tensor without the svo column (`recognition_view`).
+"""
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from . import geometry
+from .config import ObservationConfig, VehicleConfig
+from .scenario import ROUTE, Scenario
+
+VEHICLE_FEATURES = ("x", "y", "heading", "speed", "svo", "element_index", "step_index")
+STATIC_FEATURES = ("x", "y", "heading", "lane_width", "element_index", "point_index")
+SVO_COLUMN = VEHICLE_FEATURES.index("svo")
+EGO, AGENT, BACKGROUND = 0, 1, 2
+LANE_WIDTH_SCALE = 5.0
+
+
+def observation_space(cfg: ObservationConfig) -> spaces.Dict:
+    """The per-agent observation space (one object; PettingZoo wants the same one every call)."""
+    V, H, P = cfg.max_vehicles, cfg.history, cfg.points_per_element
+    S = cfg.max_map_elements + cfg.max_route_elements
+    return spaces.Dict(
+        {
+            "vehicles": spaces.Box(-2.0, 2.0, (V, H, len(VEHICLE_FEATURES)), np.float32),
+            "vehicles_mask": spaces.MultiBinary((V, H)),
+            "vehicle_type": spaces.Box(0, 2, (V,), np.int8),
+            "static": spaces.Box(-2.0, 2.0, (S, P, len(STATIC_FEATURES)), np.float32),
+            "static_mask": spaces.MultiBinary((S, P)),
+            "static_type": spaces.Box(0, 2, (S,), np.int8),
+        }
+    )
+
+
+def recognition_view(vehicles: np.ndarray) -> np.ndarray:
+    """The recognition policy's vehicle features: the decision features without the svo column."""
+    keep = [i for i in range(vehicles.shape[-1]) if i != SVO_COLUMN]
+    return vehicles[..., keep]
+
+
+class VehicleHistory:
+    """World-frame pose histories of every vehicle seen in an episode.
+
+    Slots 0..N-1 are the agents; background vehicles get slots on first sight.
+    poses: (C, H, 4) [x, y, heading, speed]; valid: (C, H) bool; column H-1 is the current step.
+    """
+
+    def __init__(self, n_agents: int, history: int):
+        self.n_agents = n_agents
+        self.history = history
+        cap = n_agents + 32
+        self.poses = np.zeros((cap, history, 4))
+        self.valid = np.zeros((cap, history), dtype=bool)
+        self.background_slot: dict[str, int] = {}
+
+    def _slots(self, bg_ids: list[str]) -> np.ndarray:
+        for vid in bg_ids:
+            if vid not in self.background_slot:
+                slot = self.n_agents + len(self.background_slot)
+                if slot >= len(self.poses):
+                    grow = len(self.poses)
+                    self.poses = np.concatenate([self.poses, np.zeros((grow,) + self.poses.shape[1:])])
+                    self.valid = np.concatenate([self.valid, np.zeros((grow, self.history), dtype=bool)])
+                self.background_slot[vid] = slot
+        return np.array([self.background_slot[v] for v in bg_ids], dtype=np.int64)
+
+    def push(self, agent_poses: np.ndarray, agent_present: np.ndarray, bg_ids: list[str], bg_poses: np.ndarray) -> None:
+        """Append the current step: agents (N, 4) where present, background vehicles by id."""
+        slots = self._slots(bg_ids)
+        used = self.n_agents + len(self.background_slot)
+        self.poses[:used, :-1] = self.poses[:used, 1:]
+        self.valid[:used, :-1] = self.valid[:used, 1:]
+        self.valid[:used, -1] = False
+        self.poses[: self.n_agents, -1] = agent_poses
+        self.valid[: self.n_agents, -1] = agent_present
+        if len(slots):
+            self.poses[slots, -1] = bg_poses
+            self.valid[slots, -1] = True
+
+    @property
+    def used(self) -> int:
+        return self.n_agents + len(self.background_slot)
+
+
+class FeatureBuilder:
+    """Builds the batched observation of all agents from the static elements and the histories."""
+
+    def __init__(self, scenario: Scenario, cfg: ObservationConfig, vehicle: VehicleConfig):
+        self.cfg = cfg
+        self.vehicle = vehicle
+        st = scenario.static
+        self._is_route = st.kind == ROUTE
+        self.map_points = st.points[~self._is_route].astype(np.float64)
+        self.map_valid = st.valid[~self._is_route]
+        self.map_kind = st.kind[~self._is_route]
+        self.route_points = st.points[self._is_route].astype(np.float64)
+        self.route_valid = st.valid[self._is_route]
+        self.route_owner = st.owner[self._is_route]
+        # One table of all static points, so map and route pieces are gathered and transformed together.
+        self._all_points = np.concatenate([self.map_points, self.route_points]).astype(np.float32)
+        self._all_valid = np.concatenate([self.map_valid, self.route_valid])
+        self._all_kind = np.concatenate([self.map_kind, np.full(len(self.route_points), ROUTE, dtype=np.int8)])
+        self._map_far = np.where(self.map_valid[..., None], self.map_points[..., :2], 1e9)
+        self._route_far = np.where(self.route_valid[..., None], self.route_points[..., :2], 1e9)
+        self.space = observation_space(cfg)
+
+    def _nearest_static(self, xy: np.ndarray, far: np.ndarray, k: int, allowed: np.ndarray | None):
+        """Indices (N, k) of the k nearest elements within range (-1 = none), nearest first.
+
+        far: (E, P, 2) element points with padding moved far away, so a plain min ignores it.
+        """
+        dx = far[None, :, :, 0] - xy[:, None, None, 0]
+        dy = far[None, :, :, 1] - xy[:, None, None, 1]
+        d2 = (dx * dx + dy * dy).min(axis=2)  # (N, E) squared distance to the nearest point
+        d2[d2 > self.cfg.perception_range**2] = np.inf
+        if allowed is not None:
+            d2[~allowed] = np.inf
+        k_eff = min(k, d2.shape[1])
+        if k_eff < d2.shape[1]:
+            part = np.argpartition(d2, k_eff - 1, axis=1)[:, :k_eff]
+        else:
+            part = np.broadcast_to(np.arange(d2.shape[1]), d2.shape)
+        pd = np.take_along_axis(d2, part, axis=1)
+        o = np.argsort(pd, axis=1, kind="stable")
+        order = np.take_along_axis(part, o, axis=1)
+        found = np.take_along_axis(pd, o, axis=1) < np.inf
+        idx = np.full((len(xy), k), -1, dtype=np.int64)
+        idx[:, :k_eff] = np.where(found, order, -1)
+        return idx
+
+    def _static_features(self, ego: np.ndarray, idx: np.ndarray, points: np.ndarray, valid: np.ndarray):
+        R, P = self.cfg.perception_range, self.cfg.points_per_element
+        K = idx.shape[1]
+        safe = np.maximum(idx, 0)
+        pts = points[safe]  # (N, K, P, 4)
+        mask = valid[safe] & (idx >= 0)[..., None]
+        ego32 = ego.astype(np.float32)
+        local = geometry.to_frame(pts[..., :2], ego32[:, :2], ego32[:, 2])
+        feat = np.empty(pts.shape[:3] + (6,), dtype=np.float32)
+        feat[..., 0:2] = np.clip(local / R, -2.0, 2.0)
+        feat[..., 2] = geometry.wrap_angle(pts[..., 2] - ego32[:, None, None, 2]) / np.float32(np.pi)
+        feat[..., 3] = pts[..., 3] / LANE_WIDTH_SCALE
+        feat[..., 4] = (np.arange(K) / max(K - 1, 1))[None, :, None]
+        feat[..., 5] = (np.arange(P) / (P - 1))[None, None, :]
+        feat *= mask[..., None]
+        return feat, mask
+
+    def build(self, history: VehicleHistory, active: np.ndarray, svo: np.ndarray, route_index: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """Observations of all N agents (rows of inactive agents are zero) and the agent index of each
+        vehicle element (N, V) int64 (-1 for background vehicles and empty slots)."""
+        cfg = self.cfg
+        N, H, V = history.n_agents, cfg.history, cfg.max_vehicles
+        R = cfg.perception_range
+        ego = history.poses[:N, -1]  # (N, 4)
+        used = history.used
+        present = history.valid[:used, -1].copy()
+        present[:N] &= active
+
+        # Vehicle elements: the ego, then the nearest present vehicles within range.
+        cur = history.poses[:used, -1, :2]
+        d = np.linalg.norm(cur[None, :, :] - ego[:, None, :2], axis=-1)  # (N, used)
+        d = np.where(present[None, :] & (d <= R), d, np.inf)
+        d[np.arange(N), np.arange(N)] = np.inf
+        k = min(V - 1, used)
+        order = np.argsort(d, axis=1, kind="stable")[:, :k]
+        found = np.take_along_axis(d, order, axis=1) < np.inf
+        slots = np.full((N, V), -1, dtype=np.int64)
+        slots[:, 0] = np.arange(N)
+        slots[:, 1 : 1 + k] = np.where(found, order, -1)
+        slots[~active] = -1
+        safe = np.maximum(slots, 0)
+        hist = history.poses[safe]  # (N, V, H, 4)
+        mask = history.valid[safe] & (slots >= 0)[..., None]
+        local = geometry.to_frame(hist[..., :2], ego[:, :2], ego[:, 2])
+        is_agent = safe < N
+        svo_full = np.zeros(used)
+        svo_full[:N] = svo
+        vehicles = np.empty((N, V, H, 7), dtype=np.float32)
+        vehicles[..., 0:2] = np.clip(local / R, -2.0, 2.0)
+        vehicles[..., 2] = geometry.wrap_angle(hist[..., 2] - ego[:, None, None, 2]) / np.pi
+        vehicles[..., 3] = np.clip(hist[..., 3] / self.vehicle.max_speed, 0.0, 2.0)
+        vehicles[..., 4] = np.where(is_agent, svo_full[safe], 0.0)[..., None]
+        vehicles[..., 5] = (np.arange(V) / max(V - 1, 1))[None, :, None]
+        vehicles[..., 6] = (np.arange(H) / max(H - 1, 1))[None, None, :]
+        vehicles *= mask[..., None]
+        vtype = np.where(is_agent, AGENT, BACKGROUND).astype(np.int8)
+        vtype[:, 0] = EGO
+        vtype[slots < 0] = EGO
+        neighbour_index = np.where((slots >= 0) & is_agent, slots, -1)
+
+        # Static elements: nearest map pieces, then nearest pieces of the agent's own route.
+        map_idx = self._nearest_static(ego[:, :2], self._map_far, cfg.max_map_elements, None)
+        allowed = self.route_owner[None, :] == route_index[:, None]
+        route_idx = self._nearest_static(ego[:, :2], self._route_far, cfg.max_route_elements, allowed)
+        idx = np.concatenate([map_idx, np.where(route_idx >= 0, route_idx + len(self.map_points), -1)], axis=1)
+        static, static_mask = self._static_features(ego, idx, self._all_points, self._all_valid)
+        static_type = np.where(idx >= 0, self._all_kind[np.maximum(idx, 0)], 0).astype(np.int8)
+        off = ~active
+        vehicles[off] = 0.0
+        mask[off] = False
+        static[off] = 0.0
+        static_mask[off] = False
+        static_type[off] = 0
+        obs = {
+            "vehicles": vehicles,
+            "vehicles_mask": mask,
+            "vehicle_type": vtype,
+            "static": static,
+            "static_mask": static_mask,
+            "static_type": static_type,
+        }
+        return obs, neighbour_index

@@ -1,0 +1,133 @@
+"""Per-episode CSV files: a fixed, declared set of columns, one row written and flushed per episode.
+
+The first line is a `#` comment holding the run's metadata as JSON (package version, git commit,
+config, seed, ...); read the files with `pandas.read_csv(path, comment="#")`. On resume, a
+half-written last line (a crash mid-write) is dropped and logged, and appends continue.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from . import __version__
+
+EPISODE_COLUMNS = [
+    "episode", "scenario", "policy", "seed", "n_agents", "svo_setting",
+    "success", "arrived", "crash", "collision", "offroad", "offroute", "wrong_lane", "removed_by_sumo",
+    "speed", "steps", "wall_s",
+]
+"""Rollout/eval rows. Rates are percentages of the episode's agents; speed is the mean normalised speed (%)."""
+
+AGENT_COLUMNS = [
+    "episode", "seed", "agent", "svo", "route", "success", "arrived",
+    "collision_step", "offroad_step", "offroute_step", "wrong_lane_step", "arrived_step", "removed_by_sumo_step",
+    "speed", "steps",
+]
+"""One row per agent and episode; *_step is the decision step of the event, -1 when it did not happen."""
+
+
+class MetricsWriteError(OSError):
+    """A metrics row could not be written (disk full, read-only, ...)."""
+
+    def __init__(self, message: str, path: Path):
+        super().__init__(f"{message}: {path}")
+        self.path = path
+
+
+def git_commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                             cwd=Path(__file__).resolve().parent, timeout=5)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def run_metadata(**extra) -> dict:
+    """What every output file records about the run that wrote it."""
+    return {"sumo_svo": __version__, "commit": git_commit(), "python": sys.version.split()[0], **extra}
+
+
+class CsvLog:
+    """Append-only CSV with a metadata comment line and a header; every row is flushed at once."""
+
+    def __init__(self, path: str | os.PathLike, columns: list[str], metadata: dict, resume: bool = False):
+        self.path = Path(path)
+        self.columns = list(columns)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if resume and self.path.exists() and self.path.stat().st_size > 0:
+            self.dropped_partial = self._drop_partial_line()
+            self._fh = open(self.path, "a", newline="", encoding="utf-8")
+        else:
+            self.dropped_partial = False
+            self._fh = open(self.path, "w", newline="", encoding="utf-8")
+            self._fh.write("# " + json.dumps(metadata, sort_keys=True, default=str) + "\n")
+            self._write_line(self.columns)
+        self._closed = False
+
+    def _drop_partial_line(self) -> bool:
+        """Truncate a last line without its newline (an interrupted write). Returns True if one was dropped."""
+        with open(self.path, "rb+") as fh:
+            data = fh.read()
+            if data.endswith(b"\n"):
+                return False
+            cut = data.rfind(b"\n") + 1
+            fh.truncate(cut)
+        print(f"[sumo-svo] {self.path}: dropped a half-written last line", file=sys.stderr)
+        return True
+
+    def _write_line(self, values: list) -> None:
+        buf = io.StringIO()
+        csv.writer(buf).writerow(values)
+        try:
+            self._fh.write(buf.getvalue())
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+        except OSError as exc:
+            raise MetricsWriteError(f"cannot write metrics ({exc.strerror or exc})", self.path) from exc
+
+    def write(self, row: dict) -> None:
+        """Write one row; missing columns are an error, floats are rounded to 6 significant digits."""
+        missing = [c for c in self.columns if c not in row]
+        if missing:
+            raise KeyError(f"metrics row lacks columns {missing}")
+        values = []
+        for c in self.columns:
+            v = row[c]
+            if isinstance(v, float):
+                v = "" if math.isnan(v) else float(f"{v:.6g}")
+            values.append(v)
+        self._write_line(values)
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            try:
+                self._fh.close()
+            except OSError as exc:
+                raise MetricsWriteError(f"cannot close metrics file ({exc})", self.path) from exc
+
+    def __enter__(self) -> "CsvLog":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def read_rows(path: str | os.PathLike) -> list[dict]:
+    """Rows of a metrics CSV as dicts of strings (skipping the metadata comment)."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        lines = [line for line in fh if not line.startswith("#")]
+    return list(csv.DictReader(lines))
+
+
+def read_metadata(path: str | os.PathLike) -> dict:
+    with open(path, encoding="utf-8") as fh:
+        first = fh.readline()
+    return json.loads(first[1:]) if first.startswith("#") else {}
