@@ -58,14 +58,17 @@ class AgentDynamics:
         ki_s = cfg.steer_ki != 0.0
         steer = self.steer
         for _ in range(substeps):
-            # Speed PID -> acceleration, with anti-windup on the integral.
+            # Speed PID -> acceleration. Anti-windup by conditional integration: the integral only
+            # grows while the output is not saturated (and is bounded besides).
             e = target_speed - v
-            self._speed_integral = np.clip(self._speed_integral + e * dt, -cfg.speed_integral_limit, cfg.speed_integral_limit)
+            grown = np.minimum(np.maximum(self._speed_integral + e * dt, -cfg.speed_integral_limit), cfg.speed_integral_limit)
+            u = cfg.speed_kp * e + cfg.speed_ki * grown
+            self._speed_integral = np.where(np.abs(u) < cfg.max_accel, grown, self._speed_integral)
             u = cfg.speed_kp * e + cfg.speed_ki * self._speed_integral
             if kd_v:  # no derivative kick in the first control step of an agent (no previous error yet)
                 u += cfg.speed_kd * np.where(np.isnan(self._speed_prev_error), 0.0, (e - self._speed_prev_error) / dt)
                 self._speed_prev_error = e
-            accel = np.clip(u, -cfg.max_accel, cfg.max_accel)
+            accel = np.minimum(np.maximum(u, -cfg.max_accel), cfg.max_accel)
             # Steering PID -> steering rate, limited by the actuator.
             es = target_steer - steer
             w = cfg.steer_kp * es
@@ -75,7 +78,8 @@ class AgentDynamics:
             if kd_s:
                 w += cfg.steer_kd * np.where(np.isnan(self._steer_prev_error), 0.0, (es - self._steer_prev_error) / dt)
                 self._steer_prev_error = es
-            steer = np.clip(steer + np.clip(w, -cfg.max_steer_rate, cfg.max_steer_rate) * dt, -cfg.max_steer, cfg.max_steer)
+            rate = np.minimum(np.maximum(w, -cfg.max_steer_rate), cfg.max_steer_rate)
+            steer = np.minimum(np.maximum(steer + rate * dt, -cfg.max_steer), cfg.max_steer)
             # Kinematic bicycle, semi-implicit Euler (new speed and steering move the body). No reversing.
             v = np.maximum(v + accel * dt, 0.0)
             beta = np.arctan(half_ratio * np.tan(steer))

@@ -119,21 +119,31 @@ class FeatureBuilder:
         self._all_points = np.concatenate([self.map_points, self.route_points]).astype(np.float32)
         self._all_valid = np.concatenate([self.map_valid, self.route_valid])
         self._all_kind = np.concatenate([self.map_kind, np.full(len(self.route_points), ROUTE, dtype=np.int8)])
-        self._map_far = np.where(self.map_valid[..., None], self.map_points[..., :2], 1e9)
-        self._route_far = np.where(self.route_valid[..., None], self.route_points[..., :2], 1e9)
+        # Candidate tables, so each step measures distances to few elements only: per grid cell the map
+        # pieces that can lie within range of any point of the cell, and per route its own pieces.
+        self._map_far = _far_points(self.map_points, self.map_valid)
+        self._route_far = _far_points(self.route_points, self.route_valid)
+        self._grid = _CandidateGrid(self._map_far[:-1], scenario.bounds, cfg.perception_range)
+        owners = [np.flatnonzero(self.route_owner == r) for r in range(len(scenario.routes))]
+        self._route_candidates = _pad_rows(owners, fill=len(self.route_points))
         self.space = observation_space(cfg)
 
-    def _nearest_static(self, xy: np.ndarray, far: np.ndarray, k: int, allowed: np.ndarray | None):
+    def _nearest_static(self, xy: np.ndarray, far: np.ndarray, candidates: np.ndarray, k: int) -> np.ndarray:
         """Indices (N, k) of the k nearest elements within range (-1 = none), nearest first.
 
-        far: (E, P, 2) element points with padding moved far away, so a plain min ignores it.
+        far: (E+1, P, 2) element points with padding moved far away and a last all-far dummy element;
+        candidates: (N, C) element indices to consider (the dummy E pads the rows).
         """
-        dx = far[None, :, :, 0] - xy[:, None, None, 0]
-        dy = far[None, :, :, 1] - xy[:, None, None, 1]
-        d2 = (dx * dx + dy * dy).min(axis=2)  # (N, E) squared distance to the nearest point
+        pts = far[candidates]  # (N, C, P, 2)
+        xy32 = xy.astype(np.float32)
+        dx = pts[..., 0] - xy32[:, None, None, 0]
+        dy = pts[..., 1] - xy32[:, None, None, 1]
+        dx *= dx
+        dy *= dy
+        dx += dy
+        d2 = dx.min(axis=2).astype(np.float64)  # (N, C) squared distance to the nearest point
         d2[d2 > self.cfg.perception_range**2] = np.inf
-        if allowed is not None:
-            d2[~allowed] = np.inf
+        d2 += candidates * 1e-9  # ties (pieces sharing an end point) go to the lower element index
         k_eff = min(k, d2.shape[1])
         if k_eff < d2.shape[1]:
             part = np.argpartition(d2, k_eff - 1, axis=1)[:, :k_eff]
@@ -141,7 +151,7 @@ class FeatureBuilder:
             part = np.broadcast_to(np.arange(d2.shape[1]), d2.shape)
         pd = np.take_along_axis(d2, part, axis=1)
         o = np.argsort(pd, axis=1, kind="stable")
-        order = np.take_along_axis(part, o, axis=1)
+        order = np.take_along_axis(np.take_along_axis(candidates, part, axis=1), o, axis=1)
         found = np.take_along_axis(pd, o, axis=1) < np.inf
         idx = np.full((len(xy), k), -1, dtype=np.int64)
         idx[:, :k_eff] = np.where(found, order, -1)
@@ -153,14 +163,12 @@ class FeatureBuilder:
         safe = np.maximum(idx, 0)
         pts = points[safe]  # (N, K, P, 4)
         mask = valid[safe] & (idx >= 0)[..., None]
-        ego32 = ego.astype(np.float32)
-        local = geometry.to_frame(pts[..., :2], ego32[:, :2], ego32[:, 2])
         feat = np.empty(pts.shape[:3] + (6,), dtype=np.float32)
-        feat[..., 0:2] = np.clip(local / R, -2.0, 2.0)
-        feat[..., 2] = geometry.wrap_angle(pts[..., 2] - ego32[:, None, None, 2]) / np.float32(np.pi)
-        feat[..., 3] = pts[..., 3] / LANE_WIDTH_SCALE
-        feat[..., 4] = (np.arange(K) / max(K - 1, 1))[None, :, None]
-        feat[..., 5] = (np.arange(P) / (P - 1))[None, None, :]
+        feat[..., 0:2] = geometry.to_frame_scaled(pts[..., :2], ego[:, :2], ego[:, 2], R, 2.0)
+        feat[..., 2] = geometry.angle_difference(pts[..., 2], ego[:, None, None, 2].astype(np.float32)) * np.float32(1 / np.pi)
+        feat[..., 3] = pts[..., 3] * np.float32(1 / LANE_WIDTH_SCALE)
+        feat[..., 4] = (np.arange(K, dtype=np.float32) / max(K - 1, 1))[None, :, None]
+        feat[..., 5] = (np.arange(P, dtype=np.float32) / (P - 1))[None, None, :]
         feat *= mask[..., None]
         return feat, mask
 
@@ -190,14 +198,13 @@ class FeatureBuilder:
         safe = np.maximum(slots, 0)
         hist = history.poses[safe]  # (N, V, H, 4)
         mask = history.valid[safe] & (slots >= 0)[..., None]
-        local = geometry.to_frame(hist[..., :2], ego[:, :2], ego[:, 2])
         is_agent = safe < N
         svo_full = np.zeros(used)
         svo_full[:N] = svo
         vehicles = np.empty((N, V, H, 7), dtype=np.float32)
-        vehicles[..., 0:2] = np.clip(local / R, -2.0, 2.0)
-        vehicles[..., 2] = geometry.wrap_angle(hist[..., 2] - ego[:, None, None, 2]) / np.pi
-        vehicles[..., 3] = np.clip(hist[..., 3] / self.vehicle.max_speed, 0.0, 2.0)
+        vehicles[..., 0:2] = geometry.to_frame_scaled(hist[..., :2], ego[:, :2], ego[:, 2], R, 2.0)
+        vehicles[..., 2] = geometry.angle_difference(hist[..., 2], ego[:, None, None, 2]) / np.pi
+        vehicles[..., 3] = np.minimum(hist[..., 3] / self.vehicle.max_speed, 2.0)
         vehicles[..., 4] = np.where(is_agent, svo_full[safe], 0.0)[..., None]
         vehicles[..., 5] = (np.arange(V) / max(V - 1, 1))[None, :, None]
         vehicles[..., 6] = (np.arange(H) / max(H - 1, 1))[None, None, :]
@@ -208,9 +215,8 @@ class FeatureBuilder:
         neighbour_index = np.where((slots >= 0) & is_agent, slots, -1)
 
         # Static elements: nearest map pieces, then nearest pieces of the agent's own route.
-        map_idx = self._nearest_static(ego[:, :2], self._map_far, cfg.max_map_elements, None)
-        allowed = self.route_owner[None, :] == route_index[:, None]
-        route_idx = self._nearest_static(ego[:, :2], self._route_far, cfg.max_route_elements, allowed)
+        map_idx = self._nearest_static(ego[:, :2], self._map_far, self._grid.candidates(ego[:, :2]), cfg.max_map_elements)
+        route_idx = self._nearest_static(ego[:, :2], self._route_far, self._route_candidates[route_index], cfg.max_route_elements)
         idx = np.concatenate([map_idx, np.where(route_idx >= 0, route_idx + len(self.map_points), -1)], axis=1)
         static, static_mask = self._static_features(ego, idx, self._all_points, self._all_valid)
         static_type = np.where(idx >= 0, self._all_kind[np.maximum(idx, 0)], 0).astype(np.int8)
@@ -229,3 +235,43 @@ class FeatureBuilder:
             "static_type": static_type,
         }
         return obs, neighbour_index
+
+
+def _far_points(points: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(E, P, >=2) points -> (E+1, P, 2) float32 with invalid points and a final dummy element far away."""
+    far = np.where(valid[..., None], points[..., :2], 1e9).astype(np.float32)
+    return np.concatenate([far, np.full((1,) + far.shape[1:], 1e9, dtype=np.float32)])
+
+
+def _pad_rows(rows: list[np.ndarray], fill: int) -> np.ndarray:
+    width = max(1, max((len(r) for r in rows), default=1))
+    out = np.full((len(rows), width), fill, dtype=np.int64)
+    for i, r in enumerate(rows):
+        out[i, : len(r)] = r
+    return out
+
+
+class _CandidateGrid:
+    """Square cells over the network (plus the perception range around it); each cell lists the
+    elements with a point within range of some point of the cell. Exact, not an approximation:
+    an element that is not listed is out of range from anywhere in the cell."""
+
+    def __init__(self, far: np.ndarray, bounds: tuple[float, float, float, float], perception_range: float, cell: float = 10.0):
+        xmin, ymin, xmax, ymax = bounds
+        self.x0, self.y0, self.cell = xmin - perception_range, ymin - perception_range, cell
+        self.nx = int(np.ceil((xmax - xmin + 2 * perception_range) / cell))
+        self.ny = int(np.ceil((ymax - ymin + 2 * perception_range) / cell))
+        cx = self.x0 + (np.arange(self.nx) + 0.5) * cell
+        cy = self.y0 + (np.arange(self.ny) + 0.5) * cell
+        centres = np.stack(np.meshgrid(cx, cy, indexing="ij"), axis=-1).reshape(-1, 2)
+        reach = perception_range + cell / np.sqrt(2) + 1e-3
+        rows = []
+        for c in centres:
+            d = np.sqrt(((far - c) ** 2).sum(-1)).min(axis=1)
+            rows.append(np.flatnonzero(d <= reach))
+        self.table = _pad_rows(rows, fill=len(far))
+
+    def candidates(self, xy: np.ndarray) -> np.ndarray:
+        ix = np.clip(((xy[:, 0] - self.x0) // self.cell).astype(np.int64), 0, self.nx - 1)
+        iy = np.clip(((xy[:, 1] - self.y0) // self.cell).astype(np.int64), 0, self.ny - 1)
+        return self.table[ix * self.ny + iy]

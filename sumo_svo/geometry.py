@@ -13,6 +13,15 @@ def wrap_angle(angle: np.ndarray) -> np.ndarray:
     return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
 
 
+def angle_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a - b wrapped to [-pi, pi) for angles a, b already in [-pi, pi] (cheaper than a modulo)."""
+    d = a - b
+    two_pi = d.dtype.type(2 * np.pi) if isinstance(d, np.ndarray) else 2 * np.pi
+    d -= two_pi * (d >= np.pi)
+    d += two_pi * (d < -np.pi)
+    return d
+
+
 def to_frame(points: np.ndarray, origin: np.ndarray, heading: np.ndarray) -> np.ndarray:
     """Express world points in frames at `origin` rotated by `heading`.
 
@@ -24,6 +33,24 @@ def to_frame(points: np.ndarray, origin: np.ndarray, heading: np.ndarray) -> np.
     s = np.sin(heading).reshape(shape)
     d = points - origin.reshape(shape + (2,))
     return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+
+
+def to_frame_scaled(points: np.ndarray, origin: np.ndarray, heading: np.ndarray, scale: float, bound: float) -> np.ndarray:
+    """`to_frame` divided by `scale` and clipped to [-bound, bound], as one batched matrix product.
+
+    points: (N, ..., 2); origin: (N, 2); heading: (N,). Keeps the dtype of `points`.
+    """
+    n = points.shape[0]
+    c = np.cos(heading).astype(points.dtype) / scale
+    s = np.sin(heading).astype(points.dtype) / scale
+    rot = np.empty((n, 2, 2), dtype=points.dtype)  # row vectors: local = p @ rot - origin @ rot
+    rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1] = c, -s, s, c
+    flat = points.reshape(n, -1, 2)
+    out = np.matmul(flat, rot)
+    out -= np.matmul(origin.astype(points.dtype)[:, None, :], rot)
+    np.minimum(out, bound, out=out)
+    np.maximum(out, -bound, out=out)
+    return out.reshape(points.shape)
 
 
 def polyline_headings(points: np.ndarray) -> np.ndarray:

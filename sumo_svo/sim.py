@@ -218,8 +218,12 @@ class SumoBridge:
             raise SumoError(f"non-finite agent poses would be sent to SUMO: {poses[~np.isfinite(poses[:, :3]).all(1)]}")
         x, y, angle = centre_to_sumo(poses, self.cfg.vehicle.length)
         move = self.api.vehicle.moveToXY
+        unknown = self.api.TraCIException
         for i, vid in enumerate(ids):
-            move(vid, "", -1, float(x[i]), float(y[i]), float(angle[i]), 2)
+            try:
+                move(vid, "", -1, float(x[i]), float(y[i]), float(angle[i]), 2)
+            except unknown:
+                pass  # removed behind our back: step() reports it as missing (removed_by_sumo)
 
     def remove_agents(self, ids: list[str]) -> None:
         """Take finished agents out of SUMO; an agent already gone is ignored."""
