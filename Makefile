@@ -40,7 +40,7 @@ render: $(STAMP)  ## draw one idm episode of SCENARIO to out/SCENARIO.gif
 	$(VENV)/bin/sumo-svo render --scenario $(SCENARIO) --policy idm --seed $(SEED) --out out/$(SCENARIO).gif
 
 bench: $(STAMP)  ## environment throughput benchmark (bare libsumo vs full step, 8/20/40 agents)
-	$(PY) scripts/bench_env.py
+	$(PY) scripts/bench_env.py --json docs/results/bench_env.json
 
 clean:  ## remove the virtualenv and outputs
 	rm -rf $(VENV) out build *.egg-info
