@@ -6,8 +6,11 @@ STAMP  := $(VENV)/.installed
 SCENARIO ?= bottleneck
 EPISODES ?= 200
 SEED   ?= 0
+METHOD ?= truesvo
+STEPS  ?= 100000
+RUN     = runs/$(SCENARIO)-$(METHOD)-s$(SEED)
 
-.PHONY: help install test test-all networks check-networks rollout render bench clean
+.PHONY: help install test test-all networks check-networks rollout render bench train-bottleneck train-merge eval clean
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-18s %s\n", $$1, $$2}'
@@ -39,8 +42,18 @@ rollout: $(STAMP)  ## scripted idm and random policies on SCENARIO (EPISODES, SE
 render: $(STAMP)  ## draw one idm episode of SCENARIO to out/SCENARIO.gif
 	$(VENV)/bin/sumo-svo render --scenario $(SCENARIO) --policy idm --seed $(SEED) --out out/$(SCENARIO).gif
 
-bench: $(STAMP)  ## environment throughput benchmark (bare libsumo vs full step, 8/20/40 agents)
+bench: $(STAMP)  ## throughput benchmarks: environment (bare libsumo vs full step) and training (updates/s, inference)
 	$(PY) scripts/bench_env.py --json docs/results/bench_env.json
+	$(PY) scripts/bench_train.py --json docs/results/bench_train.json
+
+train-bottleneck: $(STAMP)  ## train the decision policy on the bottleneck (METHOD=truesvo|macad STEPS SEED); resumes an interrupted run
+	$(VENV)/bin/sumo-svo train --scenario bottleneck --method $(METHOD) --seed $(SEED) --steps $(STEPS) --out runs/bottleneck-$(METHOD)-s$(SEED) --resume
+
+train-merge: $(STAMP)  ## the same on the merge scenario
+	$(VENV)/bin/sumo-svo train --scenario merge --method $(METHOD) --seed $(SEED) --steps $(STEPS) --out runs/merge-$(METHOD)-s$(SEED) --resume
+
+eval: $(STAMP)  ## evaluate $(RUN)/best.pt on SCENARIO: EPISODES episodes at 20 agents -> $(RUN)/eval-200.csv
+	$(VENV)/bin/sumo-svo eval --checkpoint $(RUN)/best.pt --scenario $(SCENARIO) --episodes $(EPISODES) --agents 20 --seed $(SEED) --csv $(RUN)/eval-$(EPISODES).csv
 
 clean:  ## remove the virtualenv and outputs
 	rm -rf $(VENV) out build *.egg-info

@@ -8,6 +8,8 @@ from pathlib import Path
 
 from .config import ConfigError, EnvConfig, apply_overrides
 from .networks import ScenarioError
+from .checkpoint import CheckpointError
+from .rl.trainer import OutputDirLockedError
 from .sim import SumoError
 
 
@@ -30,12 +32,13 @@ def add_env_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--agents", type=int, default=20, help="agents per episode; 0 draws 8-20 per episode as in training")
     p.add_argument("--svo", type=parse_svo, default="random", help="'random' (phi ~ U[0,1] per agent) or 'fixed:PHI'")
     p.add_argument("--background", type=float, default=0.0, help="SUMO background vehicles per hour and route (0 = none)")
+    p.add_argument("--gui", action="store_true", help="watch in sumo-gui (through traci; needs a display)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help="override any EnvConfig field, e.g. --set reward.speed=0.1 --set horizon=60")
 
 
 def env_config(args: argparse.Namespace) -> EnvConfig:
-    cfg = EnvConfig(scenario=args.scenario, n_agents=args.agents or None, svo=args.svo, background_rate=args.background)
+    cfg = EnvConfig(scenario=args.scenario, n_agents=args.agents or None, svo=args.svo, background_rate=args.background, gui=args.gui)
     return apply_overrides(cfg, args.set).validate()
 
 
@@ -97,6 +100,51 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def train_config(args: argparse.Namespace):
+    from .config import ModelConfig, TrainConfig
+
+    cfg = TrainConfig(method=args.method, seed=args.seed)
+    cfg.env = EnvConfig(scenario=args.scenario, n_agents=args.agents or None, svo=args.svo, background_rate=args.background, gui=args.gui)
+    cfg.model = ModelConfig.preset(args.model)
+    if args.steps is not None:
+        cfg.total_steps = args.steps
+    cfg.device = args.device
+    return apply_overrides(cfg, args.set).validate()
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from .rl.trainer import Trainer
+
+    cfg = train_config(args)
+    out = args.out or f"runs/{cfg.env.scenario}-{cfg.method}-s{cfg.seed}"
+    trainer = Trainer(cfg, out, resume=args.resume, force=args.force, progress=not args.quiet)
+    print(f"training {cfg.method} on {cfg.env.scenario} for {cfg.total_steps} decisions -> {out}", flush=True)
+    summary = trainer.run()
+    print(json.dumps(summary))
+    return 130 if summary["stopped"] else 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from .env import SVOEnv
+    from .evaluate import rollout, summarise
+    from .rl.trainer import LearnedPolicy, load_policy
+
+    cfg = env_config(args)
+    env = SVOEnv(cfg)
+    try:
+        sac, train_cfg = load_policy(args.checkpoint, args.device, env)
+        policy = LearnedPolicy(sac, train_cfg.method, deterministic=True)
+        rows = rollout(env, policy, train_cfg.method, args.episodes, args.seed, args.csv, args.agents_csv,
+                       progress=not args.quiet, metadata={"checkpoint": str(args.checkpoint)})
+    finally:
+        env.close()
+    stats = summarise(rows, ("success", "crash", "speed", "arrived"))
+    print(f"{args.checkpoint} ({train_cfg.method}) on {cfg.scenario}, {args.episodes} episodes at {args.agents or '8-20'} agents, svo {cfg.svo}:")
+    for k, (m, s) in stats.items():
+        print(f"  {k:8s} {m:6.1f} +- {s:4.1f} %")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sumo-svo", description="Multi-agent driving with social value orientation on SUMO")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -123,6 +171,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="episode.gif", help="output .gif (animation) or .png (last frame)")
     p.add_argument("--fcd", help="also write SUMO floating-car data to this XML file")
     p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("train", help="train the decision policy (stage 1) with shared-parameter SAC")
+    add_env_args(p)
+    p.set_defaults(agents=0)  # training draws 8-20 agents per episode
+    p.add_argument("--method", choices=["truesvo", "macad"], default="truesvo")
+    p.add_argument("--model", choices=["small", "paper-fast", "paper"], default="small", help="network preset (README, Training)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--steps", type=int, help="budget in decisions (default: TrainConfig.total_steps)")
+    p.add_argument("--out", help="run folder (default runs/<scenario>-<method>-s<seed>)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint")
+    p.add_argument("--force", action="store_true", help="overwrite a run, or resume despite a changed config")
+    p.add_argument("--device", default="cpu", help="cpu, cuda, cuda:N or auto")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("eval", help="evaluate a trained policy deterministically; one CSV row per episode")
+    add_env_args(p)
+    p.add_argument("--checkpoint", required=True, help="a .pt checkpoint (best.pt, final.pt, ckpt-*.pt)")
+    p.add_argument("--episodes", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--csv")
+    p.add_argument("--agents-csv")
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_eval)
     return parser
 
 
@@ -130,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ConfigError, ScenarioError, SumoError) as exc:
+    except (ConfigError, ScenarioError, SumoError, CheckpointError, OutputDirLockedError) as exc:
         print(f"sumo-svo: error: {exc}", file=sys.stderr)
         return 2
 

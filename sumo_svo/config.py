@@ -246,3 +246,130 @@ def apply_overrides(config: Any, overrides: list[str]) -> Any:
             value = tuple(value)
         setattr(target, parts[-1], value)
     return config
+
+
+METHODS = ("truesvo", "macad")
+"""Training variants: which SVO inputs the policy sees and how rewards are mixed (see rl/batch.py)."""
+
+
+@dataclass
+class ModelConfig:
+    """Decision-policy network sizes (the paper's by default) and the speed/architecture options."""
+
+    d_vehicle: int = 128
+    """Vehicle element feature from the DeepSet [paper: 128]."""
+    d_svo: int = 32
+    """SVO projection concatenated to each vehicle feature [paper: 32]; tokens are d_vehicle + d_svo wide."""
+    point_hidden: int = 64
+    """Width of the per-point MLP phi inside each DeepSet."""
+    heads: int = 4
+    """Attention heads (d_vehicle + d_svo must be divisible by it)."""
+    head_hidden: int = 256
+    """Hidden width of the actor and Q heads."""
+    static_encoding: str = "per_network"
+    """"per_network": each map polyline encoded once per forward in its own frame + an ego-relative pose
+    embedding (fast); "per_sample": every agent's polylines in its own frame, as the paper."""
+    shared_encoder: bool = True
+    """True: one encoder trained by the critic, read detached by the actor (fast); False: the actor and
+    each critic own an encoder, as the paper."""
+    use_map: bool = True
+    """False = the "without map" ablation: static polylines are not attended to."""
+    attention: bool = True
+    """False = the "without attention" ablation: a masked mean of the tokens replaces the attention."""
+
+    def validate(self) -> "ModelConfig":
+        if self.static_encoding not in ("per_network", "per_sample"):
+            raise ConfigError(f"model.static_encoding={self.static_encoding!r}: use 'per_network' or 'per_sample'")
+        if (self.d_vehicle + self.d_svo) % self.heads:
+            raise ConfigError(f"model: d_vehicle + d_svo = {self.d_vehicle + self.d_svo} is not divisible by heads={self.heads}")
+        return self
+
+    @classmethod
+    def preset(cls, name: str) -> "ModelConfig":
+        """"paper": the paper's sizes and layout (per-sample static encoding, separate encoders);
+        "paper-fast": the paper's sizes, per-network static encoding and a shared encoder;
+        "small": 64-wide tokens (48 + 16), phi width 32, heads of 128, per-network + shared: the
+        training default on 2 CPU cores (see docs/RESULTS.md, "Training speed")."""
+        presets = {
+            "paper": cls(static_encoding="per_sample", shared_encoder=False),
+            "paper-fast": cls(),
+            "small": cls(d_vehicle=48, d_svo=16, point_hidden=32, head_hidden=128),
+        }
+        if name not in presets:
+            raise ConfigError(f"model preset {name!r}: use one of {', '.join(presets)}")
+        return presets[name]
+
+
+@dataclass
+class SACConfig:
+    """Soft actor-critic with one set of parameters shared by all agents (independent learners)."""
+
+    gamma: float = 0.99
+    """Discount per decision (0.25 s)."""
+    tau: float = 0.005
+    """Polyak rate of the target critics."""
+    lr: float = 3e-4
+    """Adam learning rate of actor, critics and temperature."""
+    batch_size: int = 256
+    """Agent-transitions per update."""
+    buffer_size: int = 1_000_000
+    """Replay capacity in agent-transitions (about 3 KB each, see rl/buffer.py)."""
+    learning_starts: int = 5000
+    """Agent-transitions collected with uniform random actions before the first update."""
+    updates_per_step: int = 1
+    """Gradient updates per environment decision (all agents' transitions of that decision)."""
+    target_entropy: float | None = None
+    """Entropy target of the automatic temperature; None = -action_dim."""
+    init_alpha: float = 0.1
+    """Initial temperature."""
+    grad_clip: float = 10.0
+    """Gradient-norm clip of each optimiser step (0 = off)."""
+
+
+@dataclass
+class TrainConfig:
+    """A training run: environment, method, model, SAC, budget and bookkeeping."""
+
+    env: EnvConfig = field(default_factory=EnvConfig)
+    model: ModelConfig = field(default_factory=lambda: ModelConfig.preset("small"))
+    sac: SACConfig = field(default_factory=SACConfig)
+    method: str = "truesvo"
+    """"truesvo": SVO-mixed rewards, the policy sees its own and its neighbours' true SVOs;
+    "macad": every agent selfish (phi = 0 in the reward), no SVO inputs (zeros with known = 0)."""
+    seed: int = 0
+    """Seeds torch, the action sampler and the training episodes (episode k uses seed + k)."""
+    total_steps: int = 100_000
+    """Budget in environment decisions (each moves all live agents)."""
+    eval_every: int = 10_000
+    """Decisions between deterministic evaluations (0 = only at the end)."""
+    eval_episodes: int = 20
+    """Episodes per evaluation, on fixed seeds 10^6 + k, at eval_agents agents."""
+    eval_agents: int = 20
+    checkpoint_every: int = 10_000
+    """Decisions between checkpoints (written at the end of the episode that crosses the boundary)."""
+    save_buffer: bool = True
+    """Save the replay memory with each checkpoint (to <out>/buffer/), so a resumed run continues exactly."""
+    device: str = "cpu"
+    """"cpu", "cuda", "cuda:N" or "auto" (cuda when available)."""
+    threads: int = 0
+    """torch intra-op threads (0 = torch's default)."""
+    tensorboard: bool = False
+    """Also log scalars to <out>/tb (needs the tensorboard package)."""
+
+    def validate(self) -> "TrainConfig":
+        if self.method not in METHODS:
+            raise ConfigError(f"method={self.method!r}: use one of {', '.join(METHODS)}")
+        self.env.validate()
+        self.model.validate()
+        if self.sac.batch_size < 1 or self.sac.buffer_size < self.sac.batch_size:
+            raise ConfigError("sac.buffer_size must be >= sac.batch_size >= 1")
+        if self.total_steps < 1:
+            raise ConfigError(f"total_steps={self.total_steps}: need at least 1")
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "TrainConfig":
+        return _from_dict(cls, data)

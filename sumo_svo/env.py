@@ -75,12 +75,17 @@ class SVOEnv:
         self.n = 0
 
     # ------------------------------------------------------------------ episode set-up
-    def reset(self, seed: int | None = None) -> tuple[dict[str, np.ndarray], dict]:
-        """Start an episode: draw the agent count, spawn slots, routes and SVOs, restart SUMO."""
+    def reset(self, seed: int | None = None, n_agents: int | None = None) -> tuple[dict[str, np.ndarray], dict]:
+        """Start an episode: draw the agent count (unless `n_agents` overrides the config for this
+        episode), spawn slots, routes and SVOs, restart SUMO."""
         if seed is not None:
             self.np_random, _ = seeding.np_random(seed)
         cfg, sc, rng = self.cfg, self.scenario, self.np_random
-        n = cfg.n_agents if cfg.n_agents is not None else int(rng.integers(cfg.min_agents, cfg.max_agents + 1))
+        if n_agents is not None and not 1 <= n_agents <= sc.capacity:
+            raise ConfigError(f"n_agents={n_agents}: the spawn zones of {sc.name!r} hold 1..{sc.capacity} agents")
+        if n_agents is None:
+            n_agents = cfg.n_agents
+        n = n_agents if n_agents is not None else int(rng.integers(cfg.min_agents, cfg.max_agents + 1))
         slots = rng.choice(sc.capacity, size=n, replace=False)
         route_index = np.array([sc.spawn_routes[s][int(rng.integers(len(sc.spawn_routes[s])))] for s in slots])
         fixed = cfg.fixed_svo()
@@ -114,6 +119,7 @@ class SVOEnv:
         self._done = False
         obs, neighbours = self.features.build(self.history, self.active, svo, route_index)
         self.neighbour_index = neighbours
+        self.obs = obs
         info = {"svo": svo.copy(), "route_index": route_index.copy(), "neighbour_index": neighbours, "sumo_seed": sumo_seed}
         return obs, info
 
@@ -181,6 +187,7 @@ class SVOEnv:
         self.history.push(poses, acting & ~removed, self.background_ids, self.background_poses)
         obs, neighbours = self.features.build(self.history, acting, self.svo, self.route_index)
         self.neighbour_index = neighbours
+        self.obs = obs  # the latest observation, for policies that are called with the env
         info = {
             "events": {k: getattr(outcome, k) & acting for k in CRASH_KINDS + ("arrived",)} | {"removed_by_sumo": removed},
             "reward_terms": {k: np.where(acting, v, 0.0) for k, v in parts.items()} | {"neighbour_mean": r_s},

@@ -25,11 +25,11 @@ class EpisodeResult:
     wall_s: float
 
 
-def run_episode(env: SVOEnv, policy: Callable, seed: int, on_step: Callable | None = None) -> EpisodeResult:
+def run_episode(env: SVOEnv, policy: Callable, seed: int, on_step: Callable | None = None, n_agents: int | None = None) -> EpisodeResult:
     """Play one episode from `reset(seed)` to its end; `on_step(env, result)` sees the state after the
     reset (result None) and after every step."""
     start = time.perf_counter()
-    env.reset(seed=seed)
+    env.reset(seed=seed, n_agents=n_agents)
     if hasattr(policy, "reset"):
         policy.reset(seed)
     if on_step is not None:

@@ -13,6 +13,11 @@ P = points_per_element):
                   nearest pieces of the agent's own global path.
 - "static_mask"   (S, P) bool.
 - "static_type"   (S,) int8: 0 centreline, 1 sideline, 2 route.
+- "static_id"     (S,) int32: row of each polyline in `FeatureBuilder.static_table()` (-1 = empty slot).
+- "static_pose"   (S, 4) float32 [x, y, cos, sin]: each polyline's own frame (its first point and
+                  direction) in the ego frame (x, y normalised like the points). With the table this
+                  rebuilds "static" exactly, which lets trainers store 2 numbers per polyline
+                  instead of P x 6, and lets encoders embed each polyline once per network (see nn/).
 
 Normalisation: x, y by the perception range (clipped to [-2, 2]); heading relative to the ego by pi;
 speed by v_max (clipped to [0, 2]); lane width by 5 m; element and step/point indices by their maximum,
@@ -47,6 +52,8 @@ def observation_space(cfg: ObservationConfig) -> spaces.Dict:
             "static": spaces.Box(-2.0, 2.0, (S, P, len(STATIC_FEATURES)), np.float32),
             "static_mask": spaces.MultiBinary((S, P)),
             "static_type": spaces.Box(0, 2, (S,), np.int8),
+            "static_id": spaces.Box(-1, np.iinfo(np.int32).max, (S,), np.int32),
+            "static_pose": spaces.Box(-2.0, 2.0, (S, 4), np.float32),
         }
     )
 
@@ -126,7 +133,23 @@ class FeatureBuilder:
         self._grid = _CandidateGrid(self._map_far[:-1], scenario.bounds, cfg.perception_range)
         owners = [np.flatnonzero(self.route_owner == r) for r in range(len(scenario.routes))]
         self._route_candidates = _pad_rows(owners, fill=len(self.route_points))
+        self._frames = self._all_points[:, 0, :3].astype(np.float64)  # (E, 3) first point and direction
         self.space = observation_space(cfg)
+
+    def static_table(self) -> dict[str, np.ndarray]:
+        """Every static polyline in its own frame (origin at its first point, x along its direction).
+
+        points (E, P, 4) float32 [x, y, heading, lane_width] in metres/radians; valid (E, P) bool;
+        kind (E,) int8 (centreline, sideline, route). Rows are what "static_id" indexes.
+        """
+        x0, y0, h0 = (self._frames[:, i] for i in range(3))
+        local = geometry.to_frame(self._all_points[..., :2].astype(np.float64), np.stack([x0, y0], 1), h0)
+        pts = np.zeros_like(self._all_points)
+        pts[..., :2] = local
+        pts[..., 2] = geometry.wrap_angle(self._all_points[..., 2] - h0[:, None])
+        pts[..., 3] = self._all_points[..., 3]
+        pts[~self._all_valid] = 0.0
+        return {"points": pts, "valid": self._all_valid.copy(), "kind": self._all_kind.copy()}
 
     def _nearest_static(self, xy: np.ndarray, far: np.ndarray, candidates: np.ndarray, k: int) -> np.ndarray:
         """Indices (N, k) of the k nearest elements within range (-1 = none), nearest first.
@@ -220,12 +243,20 @@ class FeatureBuilder:
         idx = np.concatenate([map_idx, np.where(route_idx >= 0, route_idx + len(self.map_points), -1)], axis=1)
         static, static_mask = self._static_features(ego, idx, self._all_points, self._all_valid)
         static_type = np.where(idx >= 0, self._all_kind[np.maximum(idx, 0)], 0).astype(np.int8)
+        frames = self._frames[np.maximum(idx, 0)]  # (N, S, 3)
+        static_pose = np.empty(idx.shape + (4,), dtype=np.float32)
+        static_pose[..., :2] = geometry.to_frame_scaled(frames[..., :2], ego[:, :2], ego[:, 2], R, 2.0)
+        rel = geometry.angle_difference(frames[..., 2], ego[:, None, 2])
+        static_pose[..., 2] = np.cos(rel)
+        static_pose[..., 3] = np.sin(rel)
+        static_pose *= (idx >= 0)[..., None]
         off = ~active
         vehicles[off] = 0.0
         mask[off] = False
         static[off] = 0.0
         static_mask[off] = False
         static_type[off] = 0
+        static_pose[off] = 0.0
         obs = {
             "vehicles": vehicles,
             "vehicles_mask": mask,
@@ -233,6 +264,8 @@ class FeatureBuilder:
             "static": static,
             "static_mask": static_mask,
             "static_type": static_type,
+            "static_id": np.where(active[:, None], idx, -1).astype(np.int32),
+            "static_pose": static_pose,
         }
         return obs, neighbour_index
 

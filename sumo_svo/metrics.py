@@ -131,3 +131,32 @@ def read_metadata(path: str | os.PathLike) -> dict:
     with open(path, encoding="utf-8") as fh:
         first = fh.readline()
     return json.loads(first[1:]) if first.startswith("#") else {}
+
+
+def truncate_rows(path: str | os.PathLike, keep) -> int:
+    """Rewrite a metrics CSV keeping the comment, the header and the rows for which keep(row) is True
+    (rows as dicts of strings); atomic. Returns how many rows were dropped."""
+    path = Path(path)
+    if not path.exists():
+        return 0
+    with open(path, newline="", encoding="utf-8") as fh:
+        lines = fh.readlines()
+    comments = [ln for ln in lines if ln.startswith("#")]
+    body = [ln for ln in lines if not ln.startswith("#")]
+    if not body:
+        return 0
+    header = next(csv.reader([body[0]]))
+    kept, dropped = [body[0]], 0
+    for ln in body[1:]:
+        if not ln.endswith("\n"):
+            dropped += 1  # a half-written last line
+            continue
+        row = dict(zip(header, next(csv.reader([ln]))))
+        if keep(row):
+            kept.append(ln)
+        else:
+            dropped += 1
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text("".join(comments + kept), encoding="utf-8")
+    os.replace(tmp, path)
+    return dropped

@@ -1,0 +1,415 @@
+"""The training loop of the decision policy (stage 1), its checkpoints, resume and evaluation.
+
+One process, one libsumo simulation: training episodes and the periodic deterministic evaluation
+share the environment (evaluation runs between training episodes, on fixed seeds). Every decision
+adds the transitions of all live agents to one replay buffer; `updates_per_step` SAC updates follow.
+
+Outputs in the run folder: `config.json` (the resolved TrainConfig), `train.csv` (one row per
+training episode), `eval.csv` (one row per evaluation episode), `ckpt-<step>.pt` + `.json`
+(checkpoints; the last few are kept), `latest`, `best.pt` (the policy of the best evaluation so far),
+`final.pt`, `buffer/` (the replay memory at the last checkpoint, when `save_buffer`).
+
+Interruption: SIGINT/SIGTERM finish the current decision, write a checkpoint, flush the CSVs, close
+SUMO and exit (a second SIGINT aborts at once). `--resume` continues from `latest`: counters, RNG
+states, optimisers and the replay memory come back; the interrupted episode is replayed from its start
+(training episode k always uses seed `seed + k`).
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .. import checkpoint as ckpt
+from ..config import ConfigError, TrainConfig
+from ..env import SVOEnv
+from ..evaluate import EPISODE_COLUMNS, episode_row, run_episode
+from ..metrics import CsvLog, run_metadata, truncate_rows
+from .batch import to_torch, training_reward
+from .buffer import ReplayBuffer
+from .sac import SAC, resolve_device
+
+TRAIN_COLUMNS = EPISODE_COLUMNS + ["train_step", "updates", "alpha", "critic_loss", "actor_loss"]
+EVAL_COLUMNS = EPISODE_COLUMNS + ["train_step"]
+EVAL_SEED_BASE = 1_000_000
+KEEP_CHECKPOINTS = 3
+
+
+class OutputDirLockedError(RuntimeError):
+    """Another live run writes to the same output folder."""
+
+
+class LearnedPolicy:
+    """A trained decision policy as a `policy(env) -> actions (N, 2)` callable (one forward per decision)."""
+
+    def __init__(self, sac: SAC, method: str, deterministic: bool = True):
+        self.sac, self.method, self.deterministic = sac, method, deterministic
+        self.name = method
+
+    def __call__(self, env: SVOEnv) -> np.ndarray:
+        actions = np.zeros((env.n, 2))
+        rows = np.flatnonzero(env.active)
+        if len(rows):
+            obs = to_torch(env.obs, self.method, self.sac.device, rows=rows)
+            actions[rows] = self.sac.act(obs, self.deterministic)
+        return actions
+
+
+def config_hash(cfg: TrainConfig) -> str:
+    """Hash of everything that defines what is learned (budget and bookkeeping excluded)."""
+    d = cfg.to_dict()
+    for key in ("total_steps", "eval_every", "eval_episodes", "eval_agents", "checkpoint_every", "device", "threads", "tensorboard"):
+        d.pop(key, None)
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class RunLock:
+    """An O_CREAT|O_EXCL lock file holding the owner's pid; a stale lock of a dead pid is reclaimed."""
+
+    def __init__(self, folder: Path):
+        self.path = Path(folder) / ".lock"
+        for _ in range(2):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+                os.write(fd, str(os.getpid()).encode())
+                os.close(fd)
+                return
+            except FileExistsError:
+                try:
+                    pid = int(self.path.read_text().strip() or 0)
+                except (OSError, ValueError):
+                    pid = 0
+                if pid and _pid_alive(pid) and pid != os.getpid():
+                    raise OutputDirLockedError(f"{folder} is locked by pid {pid} (a run writing there); use another --out") from None
+                self.path.unlink(missing_ok=True)  # stale: its owner is gone
+        raise OutputDirLockedError(f"cannot lock {folder}")
+
+    def release(self) -> None:
+        self.path.unlink(missing_ok=True)
+
+
+class StopFlag:
+    """Turns SIGINT/SIGTERM into a graceful stop; a second SIGINT raises KeyboardInterrupt."""
+
+    def __init__(self):
+        self.requested = False
+        self._old = {}
+
+    def __enter__(self) -> "StopFlag":
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, frame) -> None:
+        if self.requested and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.requested = True
+        print(f"\n[sumo-svo] {signal.Signals(signum).name}: finishing this decision, then saving a checkpoint", file=sys.stderr, flush=True)
+
+    def __exit__(self, *exc) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+class Trainer:
+    def __init__(self, cfg: TrainConfig, out: str | Path, resume: bool = False, force: bool = False, progress: bool = True):
+        self.cfg = cfg.validate()
+        self.out = Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.progress = progress
+        self.lock = RunLock(self.out)
+        try:
+            self._setup(resume, force)
+        except BaseException:
+            self.lock.release()
+            raise
+
+    # -------------------------------------------------------------- set-up and resume
+    def _setup(self, resume: bool, force: bool) -> None:
+        cfg = self.cfg
+        self.device = resolve_device(cfg.device)  # before any environment starts
+        if cfg.threads:
+            torch.set_num_threads(cfg.threads)
+        torch.manual_seed(cfg.seed)
+        ckpt.clean_temp_files(self.out)
+        self.env = SVOEnv(cfg.env)
+        self.sac = SAC(cfg, self.env.features.static_table(), self.device)
+        self.buffer = ReplayBuffer(cfg.sac.buffer_size, cfg.env.observation, cfg.method)
+        self.rng = np.random.default_rng(cfg.seed)
+        self.step = 0
+        self.episode = 0
+        self.best_success = -1.0
+        self.last_losses: dict[str, float] = {}
+        self._replay: tuple[np.ndarray, np.ndarray] | None = None  # an interrupted episode to replay on resume
+        self._episode_actions: list[np.ndarray] = []
+        self._rows = np.zeros(0, dtype=np.int64)
+        previous = ckpt.latest(self.out) if resume else None
+        if resume and previous is None:
+            print(f"[sumo-svo] --resume: no checkpoint in {self.out} yet, starting afresh", file=sys.stderr)
+        if previous is not None:
+            self._resume(previous, force)
+        elif (self.out / "train.csv").exists() and not resume and not force:
+            raise ConfigError(f"{self.out} already holds a run: pass --resume to continue it or --force to overwrite it")
+        ckpt.atomic_write_bytes(self.out / "config.json", json.dumps(cfg.to_dict(), indent=2, sort_keys=True).encode())
+        meta = run_metadata(config=cfg.to_dict(), seed=cfg.seed, method=cfg.method, config_hash=config_hash(cfg))
+        if previous is not None:  # rows written after the checkpoint belong to episodes that will be played again
+            truncate_rows(self.out / "train.csv", lambda r: int(r["episode"]) < self.episode)
+            truncate_rows(self.out / "eval.csv", lambda r: int(r["train_step"]) <= self.step)
+        self.tb = None
+        if cfg.tensorboard:
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+            except ImportError:
+                raise ConfigError("tensorboard=true needs the tensorboard package: .venv/bin/pip install tensorboard") from None
+            self.tb = SummaryWriter(str(self.out / "tb"))
+        self.train_log = CsvLog(self.out / "train.csv", TRAIN_COLUMNS, meta, resume=previous is not None)
+        self.eval_log = CsvLog(self.out / "eval.csv", EVAL_COLUMNS, meta, resume=previous is not None)
+
+    def _manifest_meta(self) -> dict:
+        obs = self.cfg.env.observation
+        return {"step": self.step, "episode": self.episode, "method": self.cfg.method, "config_hash": config_hash(self.cfg),
+                "config": self.cfg.to_dict(), "observation": dataclasses.asdict(obs), "action_dim": 2}
+
+    def _resume(self, path: Path, force: bool) -> None:
+        try:
+            state, manifest = ckpt.load(path)
+        except ckpt.CheckpointCorruptError as exc:
+            fallback = self._previous_good(path)
+            if fallback is None:
+                raise
+            print(f"[sumo-svo] warning: {exc}; resuming from {fallback.name} instead", file=sys.stderr)
+            state, manifest = ckpt.load(fallback)
+        if manifest["config_hash"] != config_hash(self.cfg) and not force:
+            saved = TrainConfig.from_dict(manifest["config"]).to_dict()
+            now = self.cfg.to_dict()
+            diff = {k: (saved.get(k), now.get(k)) for k in now if saved.get(k) != now.get(k)}
+            raise ConfigError(f"--resume with a different configuration (saved vs now: {diff}); pass --force to resume anyway")
+        try:
+            self.sac.load_state_dict(state["sac"])
+        except RuntimeError as exc:  # size mismatch: another architecture
+            raise ckpt.IncompatibleCheckpointError(f"{path}: the saved networks do not fit this model config ({exc})") from None
+        self.step, self.episode = int(state["step"]), int(state["episode"])
+        self.best_success = float(state["best_success"])
+        self.rng.bit_generator.state = json.loads(state["numpy_rng"])
+        torch.set_rng_state(state["torch_rng"])
+        buffer_dir = self.out / "buffer"
+        if state.get("buffer_step") == self.step and (buffer_dir / "meta.npy").exists():
+            self.buffer.load_state({p.stem: np.load(p) for p in buffer_dir.glob("*.npy")})
+            actions = state.get("episode_actions")
+            if actions is not None and len(actions):
+                self._replay = (actions.numpy(), state["episode_rows"].numpy().astype(np.int64))
+        else:
+            print("[sumo-svo] warning: no replay memory saved with this checkpoint; it refills from scratch", file=sys.stderr)
+        print(f"[sumo-svo] resumed {path.name}: step {self.step}, episode {self.episode}, {len(self.buffer)} transitions", file=sys.stderr)
+
+    def _previous_good(self, bad: Path) -> Path | None:
+        for cand in sorted(self.out.glob("ckpt-*.pt"), reverse=True):
+            if cand != bad:
+                try:
+                    ckpt.load(cand)
+                    return cand
+                except ckpt.CheckpointError:
+                    continue
+        return None
+
+    # -------------------------------------------------------------- checkpoints
+    def save_checkpoint(self, name: str | None = None, with_buffer: bool = True) -> Path:
+        name = name or f"ckpt-{self.step:09d}.pt"
+        if with_buffer and self.cfg.save_buffer:
+            self._save_buffer()
+        state = {
+            "sac": self.sac.state_dict(),
+            "step": self.step,
+            "episode": self.episode,
+            "best_success": self.best_success,
+            "numpy_rng": json.dumps(self.rng.bit_generator.state),
+            "torch_rng": torch.get_rng_state(),
+            "buffer_step": self.step if (with_buffer and self.cfg.save_buffer) else -1,
+            # The episode in progress (empty at episode boundaries): its actions so far and the buffer
+            # rows of its agents' latest observations, to continue it exactly on resume.
+            "episode_actions": torch.as_tensor(np.array(self._episode_actions if not self.env.done else [], dtype=np.float64).reshape(-1, self.env.n, 2)),
+            "episode_rows": torch.as_tensor(self._rows if not self.env.done else np.zeros(0, dtype=np.int64)),
+        }
+        path = ckpt.save(self.out / name, state, self._manifest_meta())
+        ckpt.load(path)  # verify before pointing `latest` at it
+        if name.startswith("ckpt-"):
+            ckpt.set_latest(self.out, name)
+            for old in sorted(self.out.glob("ckpt-*.pt"))[:-KEEP_CHECKPOINTS]:
+                old.unlink(missing_ok=True)
+                old.with_suffix(".json").unlink(missing_ok=True)
+        return path
+
+    def _save_buffer(self) -> None:
+        tmp = self.out / "buffer.tmp"
+        tmp.mkdir(exist_ok=True)
+        for k, v in self.buffer.state().items():
+            np.save(tmp / f"{k}.npy", v)
+        final = self.out / "buffer"
+        old = self.out / "buffer.old"
+        if final.exists():
+            os.replace(final, old)
+        os.replace(tmp, final)
+        if old.exists():
+            for p in old.glob("*"):
+                p.unlink()
+            old.rmdir()
+
+    # -------------------------------------------------------------- loop
+    def evaluate(self) -> float:
+        """Deterministic episodes on fixed seeds at eval_agents agents; rows go to eval.csv. Returns mean success."""
+        cfg = self.cfg
+        policy = LearnedPolicy(self.sac, cfg.method, deterministic=True)
+        rows = []
+        for k in range(cfg.eval_episodes):
+            res = run_episode(self.env, policy, EVAL_SEED_BASE + k, n_agents=cfg.eval_agents)
+            row = episode_row(k, res, self.env.scenario.name, cfg.method, cfg.env.svo) | {"train_step": self.step}
+            self.eval_log.write(row)
+            rows.append(row)
+        success = float(np.mean([r["success"] for r in rows]))
+        if self.tb is not None:
+            for key in ("success", "crash", "speed"):
+                self.tb.add_scalar(f"eval/{key}", float(np.mean([r[key] for r in rows])), self.step)
+        if success > self.best_success:
+            self.best_success = success
+            self.save_checkpoint("best.pt", with_buffer=False)
+        return success
+
+    def run(self) -> dict:
+        cfg, env, buf, sac = self.cfg, self.env, self.buffer, self.sac
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg.total_steps, initial=self.step, disable=not self.progress, unit="dec", dynamic_ncols=True,
+                   mininterval=0.5 if sys.stderr.isatty() else 30.0)
+        t0, s0 = time.perf_counter(), self.step
+        last_eval = None
+        stopped = False
+        with StopFlag() as stop:
+            try:
+                while self.step < cfg.total_steps and not stop.requested:
+                    obs = self._start_episode()
+                    while not env.done and self.step < cfg.total_steps and not stop.requested:
+                        obs = self._decide_and_learn(obs)
+                        bar.update(1)
+                    if not env.done:
+                        break  # budget reached or stop requested mid-episode: the checkpoint records it
+                    self._log_episode()
+                    self.episode += 1
+                    bar.set_postfix(self._postfix(t0, s0, last_eval), refresh=False)
+                    if cfg.eval_every and self.step // cfg.eval_every != (self.step - env.t) // cfg.eval_every:
+                        last_eval = self.evaluate()
+                    if self.step // cfg.checkpoint_every != (self.step - env.t) // cfg.checkpoint_every:
+                        self.save_checkpoint()
+                stopped = stop.requested
+                self.save_checkpoint()
+                if not stopped:
+                    last_eval = self.evaluate()
+                    self.save_checkpoint("final.pt", with_buffer=False)
+            finally:
+                bar.close()
+                self.close()
+        return {"step": self.step, "episode": self.episode, "stopped": stopped, "last_eval_success": last_eval,
+                "best_eval_success": self.best_success, "updates": sac.updates}
+
+    def _start_episode(self) -> dict[str, np.ndarray]:
+        """Reset for training episode k (seed + k). After a resume in the middle of an episode, replay its
+        recorded actions: the environment is deterministic, so this restores its state exactly."""
+        env, buf = self.env, self.buffer
+        obs, _ = env.reset(seed=self.cfg.seed + self.episode)
+        self._episode_start = time.perf_counter()
+        if self._replay is not None:
+            actions, rows = self._replay
+            self._replay = None
+            for a in actions:
+                obs = env.step(a).obs
+            self._episode_actions, self._rows = list(actions), rows.copy()
+        else:
+            self._episode_actions = []
+            self._rows = buf.start_episode(obs)
+        return obs
+
+    def _decide_and_learn(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """One decision for all live agents, their transitions into the buffer, then the SAC updates."""
+        cfg, env, buf, sac = self.cfg, self.env, self.buffer, self.sac
+        live = np.flatnonzero(env.active)
+        if buf.transitions < cfg.sac.learning_starts:
+            actions = self.rng.uniform(-1.0, 1.0, (env.n, 2))
+        else:
+            actions = np.zeros((env.n, 2))
+            actions[live] = sac.act(to_torch(obs, cfg.method, self.device, rows=live))
+        res = env.step(actions)
+        self._episode_actions.append(actions)
+        buf.add_step(self._rows, actions, res, training_reward(res, cfg.method))
+        self.step += 1
+        if buf.transitions >= cfg.sac.learning_starts and len(buf) >= cfg.sac.batch_size:
+            for _ in range(cfg.sac.updates_per_step):
+                self.last_losses = sac.update(buf.sample(cfg.sac.batch_size, self.rng, self.device))
+        return res.obs
+
+    def _log_episode(self) -> None:
+        from ..evaluate import EpisodeResult
+
+        res = EpisodeResult(self.cfg.seed + self.episode, self.env.episode_summary(), {}, time.perf_counter() - self._episode_start)
+        row = episode_row(self.episode, res, self.env.scenario.name, self.cfg.method, self.cfg.env.svo)
+        row.update(train_step=self.step, updates=self.sac.updates, alpha=self.last_losses.get("alpha", float("nan")),
+                   critic_loss=self.last_losses.get("critic_loss", float("nan")), actor_loss=self.last_losses.get("actor_loss", float("nan")))
+        self.train_log.write(row)
+        if self.tb is not None:
+            for key in ("success", "crash", "speed", "alpha", "critic_loss", "actor_loss"):
+                if row[key] == row[key]:  # skip NaN (before the first update)
+                    self.tb.add_scalar(f"train/{key}", row[key], self.step)
+        self._recent = getattr(self, "_recent", [])[-19:] + [row]
+
+    def _postfix(self, t0: float, s0: int, last_eval: float | None) -> dict:
+        recent = getattr(self, "_recent", [])
+        sps = (self.step - s0) / max(time.perf_counter() - t0, 1e-9)
+        post = {"sps": f"{sps:.1f}", "succ": f"{np.mean([r['success'] for r in recent]):.0f}%",
+                "crash": f"{np.mean([r['crash'] for r in recent]):.0f}%"}
+        if self.last_losses:
+            post.update(q_loss=f"{self.last_losses['critic_loss']:.3f}", alpha=f"{self.last_losses['alpha']:.3f}")
+        if last_eval is not None:
+            post["eval"] = f"{last_eval:.0f}%"
+        return post
+
+    def close(self) -> None:
+        if getattr(self, "tb", None) is not None:
+            self.tb.close()
+        for log in (getattr(self, "train_log", None), getattr(self, "eval_log", None)):
+            if log is not None:
+                log.close()
+        if getattr(self, "env", None) is not None:
+            self.env.close()
+        self.lock.release()
+
+
+def load_policy(path: str | Path, device: str = "cpu", env: SVOEnv | None = None) -> tuple[SAC, TrainConfig]:
+    """A trained policy from a checkpoint (.pt with its manifest) for evaluation."""
+    state, manifest = ckpt.load(Path(path))
+    cfg = TrainConfig.from_dict(manifest["config"])
+    cfg.device = device
+    table = env.features.static_table() if env is not None else None
+    if table is None:
+        raise ConfigError("load_policy needs the environment the policy will drive (its map polylines)")
+    sac = SAC(cfg, table, resolve_device(device))
+    try:
+        sac.load_state_dict(state["sac"], policy_only=True)
+    except RuntimeError as exc:
+        raise ckpt.IncompatibleCheckpointError(f"{path}: the saved networks do not fit ({exc})") from None
+    return sac, cfg

@@ -1,0 +1,83 @@
+import numpy as np
+import pytest
+import torch
+
+from sumo_svo.config import EnvConfig, ModelConfig, SACConfig, TrainConfig
+from sumo_svo.rl.buffer import ReplayBuffer, fill_with_random_episodes
+from sumo_svo.rl.sac import SAC, DeviceError, resolve_device
+
+pytestmark = pytest.mark.sumo
+TINY = ModelConfig(d_vehicle=12, d_svo=4, point_hidden=8, heads=2, head_hidden=32)
+
+
+@pytest.fixture
+def filled(make_env):
+    env = make_env(scenario="bottleneck", n_agents=10, horizon=30)
+    buf = ReplayBuffer(4000, env.cfg.observation, "truesvo")
+    fill_with_random_episodes(env, buf, episodes=2)
+    return env, buf
+
+
+def test_buffer_rows_are_compact_and_rebuild_the_observation(filled):
+    env, buf = filled
+    assert buf.bytes_per_row < 3200  # ~3 KB per agent-transition: 10^6 of them fit in ~3 GB
+    assert len(buf) == buf.transitions > 0
+    batch = buf.sample(64, np.random.default_rng(0), torch.device("cpu"))
+    nxt = buf.next_row[np.flatnonzero(buf.has_next)]
+    assert (nxt >= 0).all()
+    assert batch["obs"]["vehicles"].shape == (64,) + env.observation_space["vehicles"].shape
+    assert set(batch["terminal"].unique().tolist()) <= {0.0, 1.0}
+
+
+def test_buffer_ring_drops_overwritten_transitions(make_env):
+    env = make_env(scenario="bottleneck", n_agents=10, horizon=30)
+    buf = ReplayBuffer(150, env.cfg.observation, "truesvo")
+    fill_with_random_episodes(env, buf, episodes=2)
+    assert buf.size == 150 and buf.transitions > 150
+    live = np.flatnonzero(buf.has_next)
+    order = (np.arange(150) - buf.pos) % 150  # age rank: 0 = oldest
+    assert (order[buf.next_row[live]] > order[live]).all()  # every live transition points at a newer row
+
+
+def test_critic_loss_falls_on_a_fixed_batch(filled):
+    env, buf = filled
+    torch.manual_seed(0)
+    # gamma = 0: the target is the reward itself, so the regression has a fixed answer to converge to.
+    cfg = TrainConfig(env=env.cfg, model=TINY, sac=SACConfig(lr=3e-3, gamma=0.0))
+    sac = SAC(cfg, env.features.static_table(), torch.device("cpu"))
+    batch = buf.sample(128, np.random.default_rng(1), torch.device("cpu"))
+    first = sac.update(batch)["critic_loss"]
+    for _ in range(150):
+        last = sac.update(batch)["critic_loss"]
+    assert last < 0.3 * first
+    assert sac.updates == 151
+
+
+def test_sac_updates_are_deterministic(filled):  # D6
+    env, buf = filled
+    params = []
+    for _ in range(2):
+        torch.manual_seed(3)
+        sac = SAC(TrainConfig(env=env.cfg, model=TINY), env.features.static_table(), torch.device("cpu"))
+        rng = np.random.default_rng(5)
+        for _ in range(20):
+            sac.update(buf.sample(32, rng, torch.device("cpu")))
+        params.append([p.detach().clone() for p in sac.policy.parameters()])
+    assert all(torch.equal(a, b) for a, b in zip(*params))
+
+
+def test_paper_layout_has_separate_encoders(filled):
+    env, _ = filled
+    paper = SAC(TrainConfig(env=env.cfg, model=ModelConfig(**{**TINY.__dict__, "static_encoding": "per_sample", "shared_encoder": False})),
+                env.features.static_table(), torch.device("cpu"))
+    shared = SAC(TrainConfig(env=env.cfg, model=TINY), env.features.static_table(), torch.device("cpu"))
+    assert paper.policy.actor_encoder is not None and paper.policy.critic.encoder2 is not None
+    assert shared.policy.actor_encoder is None and shared.policy.critic.encoder2 is None
+
+
+@pytest.mark.parametrize("name", ["cuda:7", "tpu", "cuda"])
+def test_unavailable_devices_are_refused_clearly(name):  # V1, V2
+    if name == "cuda" and torch.cuda.is_available():
+        pytest.skip("this machine has CUDA")
+    with pytest.raises(DeviceError, match=name.split(":")[0]):
+        resolve_device(name)

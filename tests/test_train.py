@@ -1,0 +1,146 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import torch
+
+from sumo_svo import checkpoint as ckpt
+from sumo_svo.config import ConfigError, EnvConfig, ModelConfig, SACConfig, TrainConfig
+from sumo_svo.metrics import read_rows
+from sumo_svo.rl.trainer import OutputDirLockedError, RunLock, Trainer
+
+pytestmark = pytest.mark.sumo
+TINY_SET = ["model.d_vehicle=12", "model.d_svo=4", "model.point_hidden=8", "model.heads=2", "model.head_hidden=32",
+            "sac.learning_starts=60", "sac.batch_size=32", "sac.buffer_size=5000", "env.horizon=20", "eval_episodes=2",
+            "eval_agents=4", "checkpoint_every=25"]
+
+
+def tiny_config(steps: int, **kw) -> TrainConfig:
+    cfg = TrainConfig(env=EnvConfig(scenario="bottleneck", n_agents=4, horizon=20),
+                      model=ModelConfig(d_vehicle=12, d_svo=4, point_hidden=8, heads=2, head_hidden=32),
+                      sac=SACConfig(learning_starts=60, batch_size=32, buffer_size=5000),
+                      total_steps=steps, eval_every=0, eval_episodes=2, eval_agents=4, checkpoint_every=25, seed=3, **kw)
+    return cfg
+
+
+def cli(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "sumo_svo.cli", *args], capture_output=True, text=True, **kw)
+
+
+def test_train_cli_crosses_the_first_update_and_writes_its_outputs(tmp_path):
+    out = tmp_path / "run"
+    sets = [x for s in TINY_SET for x in ("--set", s)]
+    proc = cli("train", "--scenario", "bottleneck", "--agents", "4", "--steps", "70", "--out", str(out), "--quiet", *sets)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert summary["step"] == 70 and summary["updates"] > 0
+    rows = read_rows(out / "train.csv")
+    assert len(rows) >= 3 and rows[-1]["updates"] != "0" and rows[-1]["critic_loss"] != ""
+    assert len(read_rows(out / "eval.csv")) == 2
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["method"] == "truesvo" and cfg["total_steps"] == 70 and cfg["sac"]["learning_starts"] == 60
+    for name in ("best.pt", "final.pt", ckpt.latest(out).name):
+        ckpt.load(out / name)
+    ev = tmp_path / "eval.csv"
+    proc = cli("eval", "--checkpoint", str(out / "final.pt"), "--scenario", "merge", "--episodes", "2", "--agents", "5",
+               "--csv", str(ev), "--set", "horizon=10", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert len(read_rows(ev)) == 2 and "success" in proc.stdout
+
+
+def test_save_and_load_give_identical_actions(tmp_path):  # K1
+    from sumo_svo.env import SVOEnv
+    from sumo_svo.rl.batch import to_torch
+    from sumo_svo.rl.trainer import load_policy
+
+    t = Trainer(tiny_config(80), tmp_path / "r", progress=False)
+    t.run()
+    env = SVOEnv(EnvConfig(scenario="bottleneck", n_agents=10))
+    try:
+        obs, _ = env.reset(seed=11)
+        a, _ = load_policy(tmp_path / "r" / "final.pt", env=env)
+        b, _ = load_policy(tmp_path / "r" / "final.pt", env=env)
+        batch = to_torch(obs, "truesvo", torch.device("cpu"))
+        assert np.array_equal(a.act(batch, deterministic=True), b.act(batch, deterministic=True))
+        state, _ = ckpt.load(tmp_path / "r" / "final.pt")
+        assert all(torch.equal(state["sac"]["policy"][k], v) for k, v in a.policy.state_dict().items())
+    finally:
+        env.close()
+
+
+def test_resume_mid_episode_continues_exactly(tmp_path):  # K2: N + save + resume + N == 2N straight
+    straight = Trainer(tiny_config(90), tmp_path / "a", progress=False)
+    straight.run()
+    first = Trainer(tiny_config(47), tmp_path / "b", progress=False)  # stops in the middle of an episode
+    first.run()
+    state, _ = ckpt.load(ckpt.latest(tmp_path / "b"))
+    assert len(state["episode_actions"]) > 0  # the interrupted episode was recorded
+    resumed = Trainer(tiny_config(90), tmp_path / "b", resume=True, progress=False)
+    assert resumed.step == 47
+    resumed.run()
+    a = straight.sac.policy.state_dict()
+    b = resumed.sac.policy.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert (resumed.step, resumed.episode, resumed.sac.updates) == (straight.step, straight.episode, straight.sac.updates)
+    ids = [int(r["episode"]) for r in read_rows(tmp_path / "b" / "train.csv")]
+    assert ids == list(range(len(ids))) and len(ids) == straight.episode
+
+
+def test_resume_with_another_config_is_refused(tmp_path):  # I4
+    Trainer(tiny_config(30), tmp_path / "r", progress=False).run()
+    with pytest.raises(ConfigError, match="different configuration"):
+        Trainer(tiny_config(60, method="macad"), tmp_path / "r", resume=True, progress=False)
+    with pytest.raises(ConfigError, match="already holds a run"):
+        Trainer(tiny_config(60), tmp_path / "r", progress=False)
+
+
+def test_output_folder_lock(tmp_path):  # M4
+    lock = RunLock(tmp_path)
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        (tmp_path / ".lock").write_text(str(child.pid))
+        with pytest.raises(OutputDirLockedError, match=f"locked by pid {child.pid}"):
+            RunLock(tmp_path)
+    finally:
+        child.kill()
+        child.wait()
+    RunLock(tmp_path).release()  # the dead owner's lock is reclaimed
+    lock.release()
+
+
+def test_sigint_saves_a_checkpoint_and_exits(tmp_path):  # I1
+    out = tmp_path / "run"
+    sets = [x for s in TINY_SET for x in ("--set", s)]
+    proc = subprocess.Popen([sys.executable, "-m", "sumo_svo.cli", "train", "--agents", "4", "--steps", "100000", "--out", str(out),
+                             "--quiet", *sets], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and not ((out / "train.csv").exists() and len(read_rows(out / "train.csv")) >= 2):
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    state, manifest = ckpt.load(ckpt.latest(out))
+    assert len(read_rows(out / "train.csv")) == manifest["episode"]
+    assert not (out / ".lock").exists()
+
+
+def test_bad_checkpoint_on_the_command_line(tmp_path):
+    bad = tmp_path / "x.pt"
+    bad.write_bytes(b"junk")
+    proc = cli("eval", "--checkpoint", str(bad), "--episodes", "1")
+    assert proc.returncode == 2 and "manifest" in proc.stderr
+    proc = cli("eval", "--checkpoint", str(tmp_path / "none.pt"), "--episodes", "1")
+    assert proc.returncode == 2 and "not found" in proc.stderr
+    proc = cli("train", "--device", "cuda:3", "--steps", "1", "--out", str(tmp_path / "r"))
+    if not torch.cuda.is_available():
+        assert proc.returncode == 2 and "CUDA" in proc.stderr
