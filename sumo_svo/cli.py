@@ -42,6 +42,15 @@ def env_config(args: argparse.Namespace) -> EnvConfig:
     return apply_overrides(cfg, args.set).validate()
 
 
+def print_summary(title: str, rows: list[dict]) -> None:
+    """Mean +- std over episodes of the headline metrics (percent)."""
+    from .evaluate import summarise
+
+    print(title)
+    for k, (m, s) in summarise(rows, ("success", "crash", "speed", "arrived")).items():
+        print(f"  {k:8s} {m:6.1f} +- {s:4.1f} %")
+
+
 def cmd_netgen(args: argparse.Namespace) -> int:
     from .networks import NETWORKS_DIR, build_network, builtin_scenarios, scenario_dir, stale_differences
 
@@ -64,7 +73,7 @@ def cmd_netgen(args: argparse.Namespace) -> int:
 
 def cmd_rollout(args: argparse.Namespace) -> int:
     from .env import SVOEnv
-    from .evaluate import rollout, summarise
+    from .evaluate import rollout
     from .policies import make_policy
 
     cfg = env_config(args)
@@ -74,10 +83,7 @@ def cmd_rollout(args: argparse.Namespace) -> int:
                        args.csv, args.agents_csv, progress=not args.quiet)
     finally:
         env.close()
-    stats = summarise(rows, ("success", "crash", "arrived", "speed"))
-    print(f"{cfg.scenario} / {args.policy}: {args.episodes} episodes, seed {args.seed}")
-    for k, (m, s) in stats.items():
-        print(f"  {k:8s} {m:6.1f} +- {s:4.1f} %")
+    print_summary(f"{cfg.scenario} / {args.policy}: {args.episodes} episodes, seed {args.seed}", rows)
     if args.csv:
         print(f"per-episode rows: {args.csv}")
     return 0
@@ -126,7 +132,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_eval(args: argparse.Namespace) -> int:
     from .env import SVOEnv
-    from .evaluate import rollout, summarise
+    from .evaluate import rollout
     from .rl.trainer import LearnedPolicy, load_policy
 
     cfg = env_config(args)
@@ -138,10 +144,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
                        progress=not args.quiet, metadata={"checkpoint": str(args.checkpoint)})
     finally:
         env.close()
-    stats = summarise(rows, ("success", "crash", "speed", "arrived"))
-    print(f"{args.checkpoint} ({train_cfg.method}) on {cfg.scenario}, {args.episodes} episodes at {args.agents or '8-20'} agents, svo {cfg.svo}:")
-    for k, (m, s) in stats.items():
-        print(f"  {k:8s} {m:6.1f} +- {s:4.1f} %")
+    print_summary(f"{args.checkpoint} ({train_cfg.method}) on {cfg.scenario}, {args.episodes} episodes at "
+                  f"{args.agents or '8-20'} agents, svo {cfg.svo}:", rows)
     return 0
 
 
