@@ -197,10 +197,6 @@ class SumoBridge:
     def _release(tmp: tempfile.TemporaryDirectory) -> None:
         tmp.cleanup()
 
-    @property
-    def running(self) -> bool:
-        return self._running
-
     # ------------------------------------------------------------------ agents
     def add_agents(self, ids: list[str], route_index: np.ndarray, poses: np.ndarray) -> None:
         """Insert agents (centre poses (N, 4)) on their routes and place them exactly with moveToXY."""
@@ -267,18 +263,6 @@ class SumoBridge:
             bg = np.zeros((0, 4))
         missing = [a for a in agent_ids if a not in present]
         return StepReadout(missing, arrived & set(agent_ids), collisions, bg_ids, bg)
-
-    def agent_position(self, vid: str) -> tuple[float, float] | None:
-        """SUMO's centre position of an agent, or None when SUMO reports it missing (the sentinel)."""
-        try:
-            xy = self.api.vehicle.getPosition(vid)
-            angle = self.api.vehicle.getAngle(vid)
-        except self.api.TraCIException:
-            return None
-        if is_missing(xy):
-            return None
-        pose = sumo_to_centre(np.asarray([xy], dtype=float), np.asarray([angle]), self.cfg.vehicle.length)[0]
-        return float(pose[0]), float(pose[1])
 
 
 def _run_capturing_stderr(fn):
