@@ -99,6 +99,7 @@ class SVOEnv:
 
         self.n = n
         self.agent_ids = [f"{AGENT_PREFIX}{i}" for i in range(n)]
+        self._index = {a: i for i, a in enumerate(self.agent_ids)}
         self.route_index = route_index
         self.svo = svo
         self.sumo_seed = sumo_seed
@@ -154,7 +155,7 @@ class SVOEnv:
         self.t += 1
         self.background_ids, self.background_poses = readout.background_ids, readout.background_poses
 
-        index = {a: i for i, a in enumerate(self.agent_ids)}
+        index = self._index
         removed = np.zeros(self.n, dtype=bool)
         sumo_arrived = np.zeros(self.n, dtype=bool)
         for vid in readout.missing:
