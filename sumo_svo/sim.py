@@ -186,12 +186,12 @@ class SumoBridge:
         self._running = False
 
     def close(self) -> None:
-        """End the simulation and free the process's libsumo; safe to call twice."""
+        """End the simulation and free the process's libsumo; safe to call twice. The bridge's temp
+        files live until it is garbage-collected, so a later start() still works."""
         global _owner
         self.close_simulation()
         if _owner is not None and _owner() is self:
             _owner = None
-        self._finalizer()
 
     @staticmethod
     def _release(tmp: tempfile.TemporaryDirectory) -> None:

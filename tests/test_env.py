@@ -151,6 +151,14 @@ def test_out_of_range_actions_are_clipped(make_env):
     assert np.array_equal(a, env.dynamics.poses)
 
 
+def test_reset_after_close_starts_again(make_env):
+    env = make_env(scenario="bottleneck", n_agents=3)
+    env.reset(seed=0)
+    env.close()
+    env.reset(seed=0)
+    assert env.step(np.zeros((3, 2))).active.all()
+
+
 def test_stepping_a_finished_episode_is_an_error(make_env):
     env = make_env(scenario="bottleneck", n_agents=3, horizon=2)
     with pytest.raises(EnvFinishedError):
