@@ -2,7 +2,10 @@
 
 - SAC updates per second at batch 256 (random transitions of real bottleneck episodes);
 - policy inference time for 20 agents (one forward, stochastic actions);
-- environment agent-steps per second during collection with the policy in the loop.
+- environment agent-steps per second during collection with the policy in the loop;
+- the real training loop (`Trainer`, default config): decisions per second once updates run, read
+  from its own train.csv (episodes that started after the first update), and the time the default
+  100,000-decision budget takes at that rate.
 
 Usage: python scripts/bench_train.py [--presets small paper-fast paper] [--json out.json]
 Targets (issue 3): >= 20 updates/s at batch 256 on 2 cores, inference < 5 ms for 20 agents.
@@ -27,6 +30,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--presets", nargs="+", default=["small", "paper-fast", "paper"])
     parser.add_argument("--updates", type=int, default=20)
+    parser.add_argument("--loop-decisions", type=int, default=400,
+                        help="decisions of the training-loop measurement after the first update (0 = skip it)")
     parser.add_argument("--json")
     args = parser.parse_args()
     torch.set_num_threads(2)
@@ -75,9 +80,37 @@ def main() -> None:
         print(f"{name:11s} {params:8d} | {ups:14.1f} | {infer_ms:18.2f} | {collect_rate:21.0f}")
     env.close()
     print("targets: >= 20 updates/s at batch 256, < 5 ms inference for 20 agents")
+    loop = training_loop_rate(args.loop_decisions) if args.loop_decisions else None
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump({"bytes_per_transition": buf.bytes_per_row, "results": results}, fh, indent=2)
+            json.dump({"bytes_per_transition": buf.bytes_per_row, "results": results, "training_loop": loop}, fh, indent=2)
+
+
+def training_loop_rate(decisions: int) -> dict:
+    """Run the default `make train-bottleneck` configuration past its first update and time it."""
+    import tempfile
+
+    import pandas as pd
+
+    from sumo_svo.rl.trainer import Trainer
+
+    cfg = TrainConfig()
+    cfg.threads = 2
+    cfg.eval_every, cfg.eval_episodes, cfg.checkpoint_every, cfg.save_buffer = 0, 1, 10**9, False
+    # The first update comes after learning_starts transitions: about 360 decisions at 8-20 agents.
+    cfg.total_steps = cfg.sac.learning_starts // 8 + decisions
+    with tempfile.TemporaryDirectory() as out:
+        Trainer(cfg, out, progress=False).run()
+        rows = pd.read_csv(f"{out}/train.csv", comment="#")
+    learning = rows[rows["updates"].shift(1, fill_value=0) > 0]  # the previous episode already updated
+    if learning.empty:
+        raise SystemExit(f"--loop-decisions {decisions}: no whole episode ran with updates; give more decisions")
+    rate = float(learning["steps"].sum() / learning["wall_s"].sum())
+    hours = TrainConfig().total_steps / rate / 3600
+    print(f"training loop (default config, bottleneck, updates on): {rate:.1f} decisions/s over "
+          f"{int(learning['steps'].sum())} decisions -> the {TrainConfig().total_steps:,}-decision budget takes {hours:.2f} h "
+          f"(target < 2 h)")
+    return {"decisions_per_s": rate, "decisions": int(learning["steps"].sum()), "budget_hours": hours}
 
 
 if __name__ == "__main__":

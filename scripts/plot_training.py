@@ -1,5 +1,6 @@
-"""Training curves from run folders: success and crash of training episodes (rolling mean) and of the
-periodic deterministic evaluations, against the training step. Reads only train.csv / eval.csv.
+"""Training curves from run folders: success and normalised speed of training episodes (rolling mean)
+and of the periodic deterministic evaluations, against the training step. Reads only train.csv /
+eval.csv; each run is labelled by its folder name. (Crash is 100 - success, so it is not drawn.)
 
 Usage: python scripts/plot_training.py RUN_DIR [RUN_DIR ...] --out docs/training-bottleneck.png [--window 50]
 """
@@ -25,16 +26,16 @@ def main() -> None:
     for run in args.runs:
         run = Path(run)
         train = pd.read_csv(run / "train.csv", comment="#")
-        label = f"{train['scenario'].iloc[0]} / {train['policy'].iloc[0]}"
-        for ax, key in zip(axes, ("success", "crash")):
+        label = run.name
+        for ax, key in zip(axes, ("success", "speed")):
             line, = ax.plot(train["train_step"], train[key].rolling(args.window, min_periods=1).mean(), lw=1.0,
                             label=f"{label} (training episodes, mean of {args.window})")
             if (run / "eval.csv").exists():
                 ev = pd.read_csv(run / "eval.csv", comment="#").groupby("train_step")[key].mean()
                 ax.plot(ev.index, ev.values, "o-", color=line.get_color(), ms=4, label=f"{label} (evaluation, 20 agents)")
-    for ax, key in zip(axes, ("success", "crash")):
+    for ax, key in zip(axes, ("success", "speed")):
         ax.set_xlabel("training step (decisions)")
-        ax.set_ylabel(f"{key} (% of agents)")
+        ax.set_ylabel("success (% of agents)" if key == "success" else "normalised speed (%)")
         ax.set_ylim(0, 100)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7, loc="lower right")

@@ -1,6 +1,8 @@
 """Markdown table (mean +- std over episodes) from per-episode CSVs, so docs/RESULTS.md is never typed in.
 
 Usage: python scripts/results_table.py docs/results/rollout-*.csv [--metrics success crash arrived speed]
+       python scripts/results_table.py --by-svo AGENTS.csv ...   (per-agent CSVs from --agents-csv: success
+       and speed per SVO bin; the offroad share counts agents that left the road)
 """
 from __future__ import annotations
 
@@ -9,11 +11,13 @@ import argparse
 import pandas as pd
 
 
-def table(paths: list[str], metrics: list[str]) -> str:
+def table(paths: list[str], metrics: list[str], labels: list[str] | None = None) -> str:
+    if labels is not None and len(labels) != len(paths):
+        raise SystemExit(f"--labels: {len(labels)} labels for {len(paths)} CSV files; give one per file")
     rows = []
-    for path in paths:
+    for k, path in enumerate(paths):
         df = pd.read_csv(path, comment="#")
-        policy = df["policy"].iloc[0]
+        policy = labels[k] if labels else df["policy"].iloc[0]
         cells = [f"{df[m].mean():.1f} ± {df[m].std(ddof=0):.1f}" for m in metrics]
         rows.append([df["scenario"].iloc[0], policy, str(len(df)), str(int(df["n_agents"].iloc[0])), *cells])
     head = ["scenario", "policy", "episodes", "agents", *[f"{m} (%)" for m in metrics]]
@@ -22,12 +26,32 @@ def table(paths: list[str], metrics: list[str]) -> str:
     return "\n".join(lines)
 
 
+def svo_table(paths: list[str], bins: int = 5) -> str:
+    """Per-agent CSVs -> success / off-road / speed (%) per SVO bin, one row per file and bin."""
+    edges = [i / bins for i in range(bins + 1)]
+    head = ["file", "svo", "agents", "success (%)", "offroad (%)", "speed (%)", "median crash step"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for path in paths:
+        df = pd.read_csv(path, comment="#")
+        df["bin"] = pd.cut(df["svo"], edges, include_lowest=True)
+        steps = df[["collision_step", "offroad_step", "offroute_step", "wrong_lane_step"]]
+        df["crash_step"] = steps.where(steps >= 0).min(axis=1)  # NaN when the agent never crashed
+        for interval, g in df.groupby("bin", observed=True):
+            crash = g["crash_step"].median()
+            lines.append(f"| {path.rsplit('/', 1)[-1]} | {max(interval.left, 0.0):.1f}-{interval.right:.1f} | {len(g)} | "
+                         f"{100 * g['success'].mean():.1f} | {100 * (g['offroad_step'] >= 0).mean():.1f} | "
+                         f"{100 * g['speed'].mean():.1f} | {'-' if pd.isna(crash) else f'{crash:.0f}'} |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("csv", nargs="+")
+    parser.add_argument("--labels", nargs="+", help="policy column text, one per CSV (default: the CSV's policy)")
+    parser.add_argument("--by-svo", action="store_true", help="the CSVs are per-agent CSVs: tabulate by SVO bin")
     parser.add_argument("--metrics", nargs="+", default=["success", "crash", "collision", "offroad", "arrived", "speed"])
     args = parser.parse_args()
-    print(table(args.csv, args.metrics))
+    print(svo_table(args.csv) if args.by_svo else table(args.csv, args.metrics, args.labels))
 
 
 if __name__ == "__main__":

@@ -61,10 +61,17 @@ class RewardConfig:
     """Reward added in the step an agent goes off-road, off-route or into a wrong lane (once, not per kind)."""
     speed: float = 0.07
     """Weight of clip((v - v_max/2) / (v_max/2), -1, 1), paid every step."""
+    alive: float = 0.0
+    """Added to r_i in every step the agent acts (0 = the authors' reward); a positive value makes
+    staying in the episode worth something, whatever the traffic around."""
     neighbour_distance: float = 50.0
     """d: learned agents within this Euclidean distance [m] enter the neighbour mean r^s_i."""
     no_neighbour: str = "self"
     """r^s_i when no other agent is within d: "self" (r^s_i = r_i) or "zero" (r^s_i = 0)."""
+    own_penalty: str = "full"
+    """How the agent's own crash penalty enters R_i: "full" (paid in full whatever its SVO; the SVO mixes
+    the speed terms and the neighbours' rewards) or "mixed" (weighted by cos(pi/2 phi) like the rest of
+    r_i: the paper's formula as written). See reward.py for why "full" is the default."""
 
 
 @dataclass
@@ -175,6 +182,8 @@ class EnvConfig:
             )
         if self.reward.no_neighbour not in ("self", "zero"):
             raise ConfigError(f"reward.no_neighbour={self.reward.no_neighbour!r}: use 'self' or 'zero'")
+        if self.reward.own_penalty not in ("full", "mixed"):
+            raise ConfigError(f"reward.own_penalty={self.reward.own_penalty!r}: use 'full' or 'mixed'")
         if self.observation.max_vehicles < 1 or self.observation.history < 1:
             raise ConfigError("observation.max_vehicles and observation.history must be >= 1")
         if self.observation.points_per_element < 2:
@@ -372,4 +381,8 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "TrainConfig":
+        """From a saved run config. Configs written before `reward.own_penalty` existed meant "mixed"."""
+        reward = data.get("env", {}).get("reward")
+        if isinstance(reward, dict) and "own_penalty" not in reward:
+            data = {**data, "env": {**data["env"], "reward": {**reward, "own_penalty": "mixed"}}}
         return _from_dict(cls, data)

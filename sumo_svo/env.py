@@ -173,7 +173,8 @@ class SVOEnv:
         speed = poses[:, 3]
         parts = individual_reward(outcome, speed, cfg.reward, cfg.vehicle)
         nbr = neighbour_mask(poses[:, :2], acting, cfg.reward.neighbour_distance)
-        reward, r_s = svo_mix(parts["total"], self.svo, nbr, cfg.reward.no_neighbour)
+        own = parts["collision"] + parts["departure"] if cfg.reward.own_penalty == "full" else None
+        reward, r_s = svo_mix(parts["total"], self.svo, nbr, cfg.reward.no_neighbour, own)
         reward = np.where(acting, reward, 0.0)
 
         terminated = (outcome.crash | outcome.arrived | removed) & acting

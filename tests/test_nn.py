@@ -3,7 +3,7 @@ import pytest
 import torch
 
 from sumo_svo.config import ModelConfig
-from sumo_svo.nn.encoders import DeepSet, ObservationEncoder
+from sumo_svo.nn.encoders import DeepSet, FewQueryAttention, ObservationEncoder
 from sumo_svo.rl.batch import svo_inputs, to_torch
 
 TINY = ModelConfig(d_vehicle=12, d_svo=4, point_hidden=8, heads=2, head_hidden=16)
@@ -71,3 +71,30 @@ def test_svo_inputs_per_method():
     true = svo_inputs(obs, "truesvo")
     assert np.allclose(true[0], [[0.2, 1.0], [0.7, 1.0], [0.0, 0.0]])  # background never known
     assert not svo_inputs(obs, "macad").any()
+
+
+@pytest.mark.parametrize("queries", [1, 3])
+def test_few_query_attention_equals_torch_multihead_attention(queries):
+    # Same parameters, same function as nn.MultiheadAttention (keys and values never projected).
+    torch.manual_seed(0)
+    ref = torch.nn.MultiheadAttention(64, 4, batch_first=True)
+    mine = FewQueryAttention(64, 4)
+    mine.load_state_dict(ref.state_dict())  # identical parameter names and shapes
+    q, k, v = torch.randn(8, queries, 64), torch.randn(8, 20, 64), torch.randn(8, 20, 64)
+    pad = torch.rand(8, 20) < 0.4
+    pad[:, 0] = False
+    expected, _ = ref(q, k, v, key_padding_mask=pad, need_weights=False)
+    got = mine(q, k, v, pad)
+    assert torch.allclose(got, expected, atol=1e-5)
+    got.sum().backward()
+    assert mine.in_proj_weight.grad.abs().sum() > 0
+
+
+def test_deepset_packed_sum_equals_masked_dense_sum():
+    torch.manual_seed(1)
+    ds = DeepSet(6, 32, 16)
+    pts = torch.randn(5, 7, 10, 6)
+    mask = torch.rand(5, 7, 10) < 0.5
+    mask[0, 0] = False  # an element with no valid point encodes as rho(0)
+    dense = ds.rho((ds.phi(pts) * mask.unsqueeze(-1)).sum(-2))
+    assert torch.allclose(ds(pts, mask), dense, atol=1e-6)

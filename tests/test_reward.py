@@ -22,6 +22,9 @@ def test_individual_reward_terms_by_hand():
     assert parts["collision"] == pytest.approx([-5, 0, 0, 0])
     assert parts["departure"] == pytest.approx([0, -5, 0, 0])  # off-road and off-route together: one -5
     assert parts["total"] == pytest.approx([-5.0, -4.93, 0.035, 0.07])
+    assert parts["alive"] == pytest.approx([0, 0, 0, 0])  # off by default: the authors' reward
+    alive = individual_reward(o, np.array([3.0, 6.0, 4.5, 9.0]), RewardConfig(alive=0.07), VehicleConfig())
+    assert alive["total"] == pytest.approx(parts["total"] + 0.07)
 
 
 def test_svo_mixing_by_hand():
@@ -47,3 +50,37 @@ def test_selfish_agents_get_their_own_reward():
     r = np.array([1.0, -3.0])
     R, _ = svo_mix(r, np.zeros(2), np.ones((2, 2), dtype=bool) & ~np.eye(2, dtype=bool))
     assert R == pytest.approx(r)
+
+
+def test_own_penalty_paid_in_full_whatever_the_svo():
+    # Two neighbours; agent 0 crashes (penalty -5 inside r_0 = -5 + 0.07), agent 1 drives on.
+    nbr = np.ones((2, 2), dtype=bool) & ~np.eye(2, dtype=bool)
+    r = np.array([-5.0 + 0.07, 0.07])
+    penalty = np.array([-5.0, 0.0])
+    for phi in (0.0, 0.3, 1.0):
+        svo = np.full(2, phi)
+        mixed, _ = svo_mix(r, svo, nbr)
+        full, _ = svo_mix(r, svo, nbr, own_penalty=penalty)
+        c, s = math.cos(math.pi / 2 * phi), math.sin(math.pi / 2 * phi)
+        assert mixed[0] == pytest.approx(c * r[0] + s * r[1])
+        # "full": the crash costs -5 at any SVO; only the speed term and the neighbour's reward are mixed.
+        assert full[0] == pytest.approx(c * 0.07 + s * r[1] - 5.0)
+        assert full[1] == pytest.approx(mixed[1])  # no own penalty: unchanged
+
+
+def test_env_applies_own_penalty_option():
+    from sumo_svo.config import ConfigError, EnvConfig
+
+    with pytest.raises(ConfigError, match="own_penalty"):
+        cfg = EnvConfig()
+        cfg.reward.own_penalty = "half"
+        cfg.validate()
+
+
+def test_configs_saved_before_the_option_meant_mixed():
+    from sumo_svo.config import TrainConfig
+
+    old = TrainConfig().to_dict()
+    del old["env"]["reward"]["own_penalty"]
+    assert TrainConfig.from_dict(old).env.reward.own_penalty == "mixed"
+    assert TrainConfig.from_dict(TrainConfig().to_dict()).env.reward.own_penalty == "full"

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from ..config import ModelConfig
@@ -45,8 +46,50 @@ class DeepSet(nn.Module):
         self.rho = mlp([hidden, out_features, out_features])
 
     def forward(self, points: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        h = self.phi(points) * mask.unsqueeze(-1).to(points.dtype)
-        return self.rho(h.sum(dim=-2))
+        # Only the valid points go through phi (about half of them in a batch): they are gathered,
+        # encoded and summed back into their elements with index_add, which equals the masked sum.
+        *lead, P, F = points.shape
+        flat = mask.reshape(-1).nonzero().squeeze(1)
+        h = self.phi(points.reshape(-1, F).index_select(0, flat))
+        pooled = h.new_zeros(math.prod(lead), h.shape[-1])
+        pooled.index_add_(0, flat // P, h)
+        return self.rho(pooled.view(*lead, h.shape[-1]))
+
+
+class FewQueryAttention(nn.Module):
+    """Multi-head attention for a few queries over many tokens, the same function and parameters as
+    `nn.MultiheadAttention(d, heads, batch_first=True)` (a test checks both agree), computed cheaply:
+
+        score_h(t) = (Wq_h q + bq_h) . (Wk_h k_t + bk_h) / sqrt(d_h) = k_t . (Wk_h^T q_h) / sqrt(d_h) + const_h
+        out_h      = sum_t a_h(t) (Wv_h v_t + bv_h)                  = Wv_h (sum_t a_h(t) v_t) + bv_h
+
+    (const_h does not depend on t and cancels in the softmax; the weights a_h sum to one). The keys
+    and values are never projected: with one query over T = 63 tokens this does h/d of the work.
+    """
+
+    def __init__(self, d: int, heads: int):
+        super().__init__()
+        self.d, self.heads = d, heads
+        self.in_proj_weight = nn.Parameter(torch.empty(3 * d, d))
+        self.in_proj_bias = nn.Parameter(torch.zeros(3 * d))
+        self.out_proj = nn.Linear(d, d)
+        nn.init.xavier_uniform_(self.in_proj_weight)  # as nn.MultiheadAttention
+        nn.init.zeros_(self.out_proj.bias)
+
+    def forward(self, query: torch.Tensor, keys: torch.Tensor, values: torch.Tensor, key_padding_mask: torch.Tensor) -> torch.Tensor:
+        """query (B, Q, d), keys and values (B, T, d), key_padding_mask (B, T) True = ignore -> (B, Q, d)."""
+        d, h = self.d, self.heads
+        dh = d // h
+        wq, wk, wv = self.in_proj_weight.split(d)
+        bq, _, bv = self.in_proj_bias.split(d)
+        B, Q = query.shape[:2]
+        q = F.linear(query, wq, bq).view(B, Q, h, dh) / math.sqrt(dh)
+        u = torch.einsum("bqhe,hed->bqhd", q, wk.view(h, dh, d))  # Wk_h^T q_h
+        scores = torch.einsum("bqhd,btd->bqht", u, keys)
+        scores = scores.masked_fill(key_padding_mask[:, None, None, :], float("-inf"))
+        ctx = torch.einsum("bqht,btd->bqhd", scores.softmax(-1), values)
+        out = torch.einsum("bqhd,hed->bqhe", ctx, wv.view(h, dh, d)) + bv.view(h, dh)
+        return self.out_proj(out.reshape(B, Q, d))
 
 
 class ObservationEncoder(nn.Module):
@@ -69,7 +112,7 @@ class ObservationEncoder(nn.Module):
             self.pose_embed = mlp([4, cfg.point_hidden, d])
         self.type_embed = nn.Embedding(N_TYPES, d)
         if cfg.attention:
-            self.attn = nn.MultiheadAttention(d, cfg.heads, batch_first=True)
+            self.attn = FewQueryAttention(d, cfg.heads)
         self.norm = nn.LayerNorm(d)
         self.range = float(perception_range)
         # The map's polylines in their own frames: fixed data, not parameters.
@@ -132,7 +175,7 @@ class ObservationEncoder(nn.Module):
         ego = tokens_t[:, :1]
         if self.cfg.attention:
             keys = tokens_t + self.type_embed(type_t)
-            out, _ = self.attn(ego, keys, tokens_t, key_padding_mask=~valid_t, need_weights=False)
+            out = self.attn(ego, keys, tokens_t, key_padding_mask=~valid_t)
             feat = out[:, 0] + ego[:, 0]
         else:  # ablation "without attention": masked mean of all tokens
             w = valid_t.unsqueeze(-1).to(tokens_t.dtype)

@@ -197,7 +197,8 @@ class Trainer:
                 raise
             print(f"[sumo-svo] warning: {exc}; resuming from {fallback.name} instead", file=sys.stderr)
             state, manifest = ckpt.load(fallback)
-        if manifest["config_hash"] != config_hash(self.cfg) and not force:
+        # Hash the saved config as read today, so options added since (with their old meaning) compare equal.
+        if config_hash(TrainConfig.from_dict(manifest["config"])) != config_hash(self.cfg) and not force:
             saved = TrainConfig.from_dict(manifest["config"]).to_dict()
             now = self.cfg.to_dict()
             diff = {k: (saved.get(k), now.get(k)) for k in now if saved.get(k) != now.get(k)}

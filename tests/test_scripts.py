@@ -1,0 +1,39 @@
+"""The results scripts compute what RESULTS.md shows: check them on hand-made CSVs."""
+import importlib.util
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_svo_table_bins_agents_by_svo(tmp_path):
+    rows = [  # svo, success, offroad_step, collision_step, speed
+        (0.1, 1, -1, -1, 0.9), (0.15, 0, -1, 10, 0.8),
+        (0.9, 0, 2, -1, 0.5), (0.95, 0, 4, -1, 0.7),
+    ]
+    df = pd.DataFrame(rows, columns=["svo", "success", "offroad_step", "collision_step", "speed"])
+    df["offroute_step"] = df["wrong_lane_step"] = -1
+    path = tmp_path / "agents.csv"
+    path.write_text("# meta\n" + df.to_csv(index=False))
+    lines = load("results_table").svo_table([str(path)]).splitlines()
+    assert lines[2] == "| agents.csv | 0.0-0.2 | 2 | 50.0 | 0.0 | 85.0 | 10 |"
+    assert lines[3] == "| agents.csv | 0.8-1.0 | 2 | 0.0 | 100.0 | 60.0 | 3 |"
+    assert len(lines) == 4  # empty bins are left out
+
+
+def test_table_labels_must_match_the_files(tmp_path):
+    path = tmp_path / "ep.csv"
+    pd.DataFrame({"scenario": ["merge"] * 2, "policy": ["idm"] * 2, "n_agents": [20, 20], "success": [50.0, 70.0]}).to_csv(path, index=False)
+    mod = load("results_table")
+    assert "| merge | mine | 2 | 20 | 60.0 ± 10.0 |" in mod.table([str(path)], ["success"], ["mine"])
+    with pytest.raises(SystemExit, match="one per file"):
+        mod.table([str(path)], ["success"], ["a", "b"])
