@@ -30,7 +30,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--presets", nargs="+", default=["small", "paper-fast", "paper"])
     parser.add_argument("--updates", type=int, default=20)
-    parser.add_argument("--loop-decisions", type=int, default=400,
+    parser.add_argument("--loop-decisions", type=int, default=600,
                         help="decisions of the training-loop measurement after the first update (0 = skip it)")
     parser.add_argument("--json")
     args = parser.parse_args()
@@ -86,8 +86,14 @@ def main() -> None:
             json.dump({"bytes_per_transition": buf.bytes_per_row, "results": results, "training_loop": loop}, fh, indent=2)
 
 
-def training_loop_rate(decisions: int) -> dict:
-    """Run the default `make train-bottleneck` configuration past its first update and time it."""
+def training_loop_rate(decisions: int) -> dict | None:
+    """Run the default `make train-bottleneck` configuration past its first update and time it.
+
+    The first update waits for sac.learning_starts transitions; random agents crash within seconds,
+    so that takes ~900 decisions. This measurement starts updates after 1,000 transitions instead (the
+    cost of a decision once updates run does not depend on when they started) and counts only the
+    episodes that began after an update had happened. Episode wall times leave out resets, periodic
+    evaluations and checkpoints, so the budget estimate is a lower bound (a few % in real runs)."""
     import tempfile
 
     import pandas as pd
@@ -97,20 +103,21 @@ def training_loop_rate(decisions: int) -> dict:
     cfg = TrainConfig()
     cfg.threads = 2
     cfg.eval_every, cfg.eval_episodes, cfg.checkpoint_every, cfg.save_buffer = 0, 1, 10**9, False
-    # The first update comes after learning_starts transitions: about 360 decisions at 8-20 agents.
-    cfg.total_steps = cfg.sac.learning_starts // 8 + decisions
+    cfg.sac.learning_starts = 1000
+    cfg.total_steps = 400 + decisions + 2 * cfg.env.horizon
     with tempfile.TemporaryDirectory() as out:
         Trainer(cfg, out, progress=False).run()
         rows = pd.read_csv(f"{out}/train.csv", comment="#")
     learning = rows[rows["updates"].shift(1, fill_value=0) > 0]  # the previous episode already updated
-    if learning.empty:
-        raise SystemExit(f"--loop-decisions {decisions}: no whole episode ran with updates; give more decisions")
-    rate = float(learning["steps"].sum() / learning["wall_s"].sum())
+    measured = int(learning["steps"].sum())
+    if measured < decisions // 2:
+        print(f"training loop: only {measured} decisions ran with updates (wanted {decisions}); not reported")
+        return None
+    rate = float(measured / learning["wall_s"].sum())
     hours = TrainConfig().total_steps / rate / 3600
-    print(f"training loop (default config, bottleneck, updates on): {rate:.1f} decisions/s over "
-          f"{int(learning['steps'].sum())} decisions -> the {TrainConfig().total_steps:,}-decision budget takes {hours:.2f} h "
-          f"(target < 2 h)")
-    return {"decisions_per_s": rate, "decisions": int(learning["steps"].sum()), "budget_hours": hours}
+    print(f"training loop (default config, bottleneck, updates on): {rate:.1f} decisions/s over {measured} decisions "
+          f"-> the {TrainConfig().total_steps:,}-decision budget takes >= {hours:.2f} h (target < 2 h)")
+    return {"decisions_per_s": rate, "decisions": measured, "budget_hours_lower_bound": hours}
 
 
 if __name__ == "__main__":

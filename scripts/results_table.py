@@ -7,6 +7,7 @@ Usage: python scripts/results_table.py docs/results/rollout-*.csv [--metrics suc
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import pandas as pd
 
@@ -29,7 +30,7 @@ def table(paths: list[str], metrics: list[str], labels: list[str] | None = None)
 def svo_table(paths: list[str], bins: int = 5) -> str:
     """Per-agent CSVs -> success / off-road / speed (%) per SVO bin, one row per file and bin."""
     edges = [i / bins for i in range(bins + 1)]
-    head = ["file", "svo", "agents", "success (%)", "offroad (%)", "speed (%)", "median crash step"]
+    head = ["file", "svo", "agents", "success (%)", "offroad (%)", "speed (%)", "median crash step (crashed agents, from 0)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for path in paths:
         df = pd.read_csv(path, comment="#")
@@ -38,7 +39,7 @@ def svo_table(paths: list[str], bins: int = 5) -> str:
         df["crash_step"] = steps.where(steps >= 0).min(axis=1)  # NaN when the agent never crashed
         for interval, g in df.groupby("bin", observed=True):
             crash = g["crash_step"].median()
-            lines.append(f"| {path.rsplit('/', 1)[-1]} | {max(interval.left, 0.0):.1f}-{interval.right:.1f} | {len(g)} | "
+            lines.append(f"| {Path(path).name} | {max(interval.left, 0.0):.1f}-{interval.right:.1f} | {len(g)} | "
                          f"{100 * g['success'].mean():.1f} | {100 * (g['offroad_step'] >= 0).mean():.1f} | "
                          f"{100 * g['speed'].mean():.1f} | {'-' if pd.isna(crash) else f'{crash:.0f}'} |")
     return "\n".join(lines)
@@ -51,6 +52,8 @@ def main() -> None:
     parser.add_argument("--by-svo", action="store_true", help="the CSVs are per-agent CSVs: tabulate by SVO bin")
     parser.add_argument("--metrics", nargs="+", default=["success", "crash", "collision", "offroad", "arrived", "speed"])
     args = parser.parse_args()
+    if args.by_svo and args.labels:
+        parser.error("--labels applies to episode tables, not to --by-svo")
     print(svo_table(args.csv) if args.by_svo else table(args.csv, args.metrics, args.labels))
 
 

@@ -66,6 +66,9 @@ class RewardConfig:
     staying in the episode worth something, whatever the traffic around."""
     neighbour_distance: float = 50.0
     """d: learned agents within this Euclidean distance [m] enter the neighbour mean r^s_i."""
+    include_self: bool = False
+    """True: the agent itself belongs to the set it averages over (the paper's D = {j : |p_i - p_j| <= d}
+    read literally); False: only the other agents (j != i)."""
     no_neighbour: str = "self"
     """r^s_i when no other agent is within d: "self" (r^s_i = r_i) or "zero" (r^s_i = 0)."""
     own_penalty: str = "full"
@@ -381,7 +384,12 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "TrainConfig":
-        """From a saved run config. Configs written before `reward.own_penalty` existed meant "mixed"."""
+        return _from_dict(cls, data)
+
+    @classmethod
+    def from_saved(cls, data: dict[str, Any]) -> "TrainConfig":
+        """A run's saved (complete) config, with the meaning it had when saved: options added since
+        take the value that reproduces the old behaviour (`env.reward.own_penalty` -> "mixed")."""
         reward = data.get("env", {}).get("reward")
         if isinstance(reward, dict) and "own_penalty" not in reward:
             data = {**data, "env": {**data["env"], "reward": {**reward, "own_penalty": "mixed"}}}

@@ -174,7 +174,7 @@ class SVOEnv:
         parts = individual_reward(outcome, speed, cfg.reward, cfg.vehicle)
         nbr = neighbour_mask(poses[:, :2], acting, cfg.reward.neighbour_distance)
         own = parts["collision"] + parts["departure"] if cfg.reward.own_penalty == "full" else None
-        reward, r_s = svo_mix(parts["total"], self.svo, nbr, cfg.reward.no_neighbour, own)
+        reward, r_s = svo_mix(parts["total"], self.svo, nbr, cfg.reward.no_neighbour, own, cfg.reward.include_self)
         reward = np.where(acting, reward, 0.0)
 
         terminated = (outcome.crash | outcome.arrived | removed) & acting

@@ -5,18 +5,23 @@
     R_i = cos(pi/2 phi_i) r_i + sin(pi/2 phi_i) r^s_i,
     r^s_i = mean(r_j : j != i an agent active this step, ||p_i - p_j|| <= d)
 
-With no neighbour within d, r^s_i = r_i ("self", the default: an isolated agent is paid its own
-reward whatever its SVO) or 0 ("zero").
+`include_self=True` takes the paper's set literally, D = {j : ||p_i - p_j|| <= d}, which holds i
+itself: r^s_i then averages over the agent and its neighbours (a neighbourhood team reward), so even
+an agent with phi = 1 still gains from its own speed (1/|D| of it).
+
+With no neighbour within d, r^s_i = r_i ("self", the default: a lone agent is paid
+(cos + sin)(pi/2 phi_i) times its own reward) or 0 ("zero").
 
 Own penalty (`RewardConfig.own_penalty`): with "mixed" (the paper's formula as written) the agent's own
-crash penalty p_i = collision + departure terms is weighted by cos(pi/2 phi_i) like the rest of r_i,
-so an altruist (phi near 1) barely pays for its own crash, which also ends its episode. With "full"
-(the default) it is paid in full:
+crash penalty c_i = its collision + departure terms (0, -5, or -10 for both in one step) is weighted
+by cos(pi/2 phi_i) like the rest of r_i, so an altruist (phi near 1) barely pays for its own crash,
+which also ends its episode. With "full" (the default) it is paid in full:
 
-    R_i = cos(pi/2 phi_i) r_i + sin(pi/2 phi_i) r^s_i + (1 - cos(pi/2 phi_i)) p_i,
+    R_i = cos(pi/2 phi_i) r_i + sin(pi/2 phi_i) r^s_i + (1 - cos(pi/2 phi_i)) c_i
 
-i.e. the SVO mixes the speed terms and the neighbours' penalties, never the agent's own crash. Why:
-trained with "mixed", agents with phi > 0.8 learned to leave the road at the second decision
+(a lone agent under "self" takes r^s_i = r_i - c_i, so that it too pays c_i exactly once), i.e. the
+SVO mixes the speed terms and the neighbours' rewards, never the agent's own crash. Why: trained with
+"mixed", agents with phi > 0.8 learned to leave the road within their first three decisions
 (docs/RESULTS.md, "Why TrueSVO failed with the paper's formula").
 """
 from __future__ import annotations
@@ -54,12 +59,16 @@ def svo_mix(
     neighbours: np.ndarray,
     no_neighbour: str = "self",
     own_penalty: np.ndarray | None = None,
+    include_self: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """R (N,) and the neighbour mean r^s (N,) from individual rewards r (N,), SVOs (N,) and a (N, N)
-    neighbour mask. `own_penalty` (N,), when given, is the part of r each agent pays in full ("full")."""
-    count = neighbours.sum(axis=1)
-    total = neighbours.astype(float) @ r
-    fallback = r if no_neighbour == "self" else np.zeros_like(r)
+    neighbour mask (j != i). `own_penalty` (N,), when given, is the part of r each agent pays in full
+    ("full"); `include_self` puts the agent itself into the mean (then never empty)."""
+    # The agent's own contribution to r^s: its reward, less the own penalty when that is paid apart.
+    own = r if own_penalty is None else r - own_penalty
+    count = neighbours.sum(axis=1) + int(include_self)
+    total = neighbours.astype(float) @ r + (own if include_self else 0.0)
+    fallback = own if no_neighbour == "self" else np.zeros_like(r)
     r_s = np.where(count > 0, total / np.maximum(count, 1), fallback)
     angle = 0.5 * np.pi * svo
     mixed = np.cos(angle) * r + np.sin(angle) * r_s

@@ -86,8 +86,10 @@ def test_few_query_attention_equals_torch_multihead_attention(queries):
     expected, _ = ref(q, k, v, key_padding_mask=pad, need_weights=False)
     got = mine(q, k, v, pad)
     assert torch.allclose(got, expected, atol=1e-5)
-    got.sum().backward()
-    assert mine.in_proj_weight.grad.abs().sum() > 0
+    got.square().sum().backward()
+    expected.square().sum().backward()
+    for name, p in mine.named_parameters():
+        assert torch.allclose(p.grad, dict(ref.named_parameters())[name].grad, atol=1e-4), name
 
 
 def test_deepset_packed_sum_equals_masked_dense_sum():

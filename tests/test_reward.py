@@ -82,5 +82,28 @@ def test_configs_saved_before_the_option_meant_mixed():
 
     old = TrainConfig().to_dict()
     del old["env"]["reward"]["own_penalty"]
-    assert TrainConfig.from_dict(old).env.reward.own_penalty == "mixed"
-    assert TrainConfig.from_dict(TrainConfig().to_dict()).env.reward.own_penalty == "full"
+    assert TrainConfig.from_saved(old).env.reward.own_penalty == "mixed"
+    assert TrainConfig.from_saved(TrainConfig().to_dict()).env.reward.own_penalty == "full"
+    assert TrainConfig.from_dict({"env": {"reward": {"speed": 0.1}}}).env.reward.own_penalty == "full"  # partial dicts: defaults
+
+
+def test_lone_agent_pays_its_own_crash_once_under_full():
+    r, c = np.array([-5.0 + 0.07]), np.array([-5.0])
+    alone = np.zeros((1, 1), dtype=bool)
+    for phi in (0.0, 0.5, 1.0):
+        k = math.cos(math.pi / 2 * phi) + math.sin(math.pi / 2 * phi)
+        R, _ = svo_mix(r, np.array([phi]), alone, "self", own_penalty=c)
+        assert R[0] == pytest.approx(k * 0.07 - 5.0)
+
+
+def test_include_self_averages_over_the_agent_and_its_neighbours():
+    nbr = np.ones((2, 2), dtype=bool) & ~np.eye(2, dtype=bool)
+    r, c = np.array([-5.0 + 0.07, 0.03]), np.array([-5.0, 0.0])
+    phi = np.array([1.0, 1.0])
+    R, r_s = svo_mix(r, phi, nbr, include_self=True)  # paper-literal, own crash mixed
+    assert r_s == pytest.approx([(r[0] + r[1]) / 2] * 2)
+    R, r_s = svo_mix(r, phi, nbr, own_penalty=c, include_self=True)  # own crash out of the mean, paid once
+    assert r_s[0] == pytest.approx((0.07 + 0.03) / 2) and R[0] == pytest.approx((0.07 + 0.03) / 2 - 5.0)
+    assert r_s[1] == pytest.approx((r[0] + 0.03) / 2)  # the neighbour's crash still counts for agent 1
+    lone, _ = svo_mix(np.array([0.05]), np.array([1.0]), np.zeros((1, 1), dtype=bool), "zero", include_self=True)
+    assert lone[0] == pytest.approx(0.05)  # never empty: the fallback is not used

@@ -93,7 +93,7 @@ def test_resume_mid_episode_continues_exactly(tmp_path):  # K2: N + save + resum
 
 def test_resume_with_another_config_is_refused(tmp_path):  # I4
     Trainer(tiny_config(30), tmp_path / "r", progress=False).run()
-    with pytest.raises(ConfigError, match="different configuration"):
+    with pytest.raises(ConfigError, match=r"different configuration.*'method': \('truesvo', 'macad'\)"):
         Trainer(tiny_config(60, method="macad"), tmp_path / "r", resume=True, progress=False)
     with pytest.raises(ConfigError, match="already holds a run"):
         Trainer(tiny_config(60), tmp_path / "r", progress=False)

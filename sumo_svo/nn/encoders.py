@@ -48,9 +48,9 @@ class DeepSet(nn.Module):
     def forward(self, points: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         # Only the valid points go through phi (about half of them in a batch): they are gathered,
         # encoded and summed back into their elements with index_add, which equals the masked sum.
-        *lead, P, F = points.shape
-        flat = mask.reshape(-1).nonzero().squeeze(1)
-        h = self.phi(points.reshape(-1, F).index_select(0, flat))
+        *lead, P, n_features = points.shape
+        flat = mask.reshape(-1).nonzero().squeeze(1)  # mask: bool, shape points.shape[:-1]
+        h = self.phi(points.reshape(-1, n_features).index_select(0, flat))
         pooled = h.new_zeros(math.prod(lead), h.shape[-1])
         pooled.index_add_(0, flat // P, h)
         return self.rho(pooled.view(*lead, h.shape[-1]))
@@ -65,6 +65,8 @@ class FewQueryAttention(nn.Module):
 
     (const_h does not depend on t and cancels in the softmax; the weights a_h sum to one). The keys
     and values are never projected: with one query over T = 63 tokens this does h/d of the work.
+    Equal up to float rounding; unlike torch, a query whose keys are all masked gets NaN (the ego
+    token is always valid, so the encoder never asks for that).
     """
 
     def __init__(self, d: int, heads: int):

@@ -71,6 +71,18 @@ def config_hash(cfg: TrainConfig) -> str:
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
+def _config_diff(saved: dict, now: dict, prefix: str = "") -> dict[str, tuple]:
+    """{"env.reward.alive": (saved, now), ...}: the leaves that differ, by dotted path."""
+    out: dict[str, tuple] = {}
+    for key in sorted(set(saved) | set(now)):
+        a, b = saved.get(key), now.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out.update(_config_diff(a, b, f"{prefix}{key}."))
+        elif a != b:
+            out[f"{prefix}{key}"] = (a, b)
+    return out
+
+
 def _pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -198,11 +210,12 @@ class Trainer:
             print(f"[sumo-svo] warning: {exc}; resuming from {fallback.name} instead", file=sys.stderr)
             state, manifest = ckpt.load(fallback)
         # Hash the saved config as read today, so options added since (with their old meaning) compare equal.
-        if config_hash(TrainConfig.from_dict(manifest["config"])) != config_hash(self.cfg) and not force:
-            saved = TrainConfig.from_dict(manifest["config"]).to_dict()
-            now = self.cfg.to_dict()
-            diff = {k: (saved.get(k), now.get(k)) for k in now if saved.get(k) != now.get(k)}
-            raise ConfigError(f"--resume with a different configuration (saved vs now: {diff}); pass --force to resume anyway")
+        if not force:
+            saved = TrainConfig.from_saved(manifest["config"])
+            if config_hash(saved) != config_hash(self.cfg):
+                diff = _config_diff(saved.to_dict(), self.cfg.to_dict())
+                raise ConfigError(f"--resume with a different configuration (saved -> now: {diff}); "
+                                  "pass the saved values with --set, or --force to resume anyway")
         try:
             self.sac.load_state_dict(state["sac"])
         except RuntimeError as exc:  # size mismatch: another architecture
@@ -403,7 +416,7 @@ class Trainer:
 def load_policy(path: str | Path, device: str = "cpu", env: SVOEnv | None = None) -> tuple[SAC, TrainConfig]:
     """A trained policy from a checkpoint (.pt with its manifest) for evaluation."""
     state, manifest = ckpt.load(Path(path))
-    cfg = TrainConfig.from_dict(manifest["config"])
+    cfg = TrainConfig.from_saved(manifest["config"])
     cfg.device = device
     table = env.features.static_table() if env is not None else None
     if table is None:
