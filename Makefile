@@ -8,6 +8,7 @@ EPISODES ?= 200
 SEED   ?= 0
 METHOD ?= truesvo
 STEPS  ?= 100000
+ARGS   ?=
 RUN     = runs/$(SCENARIO)-$(METHOD)-s$(SEED)
 
 .PHONY: help install test test-all networks check-networks rollout render bench train-bottleneck train-merge eval clean
@@ -46,11 +47,11 @@ bench: $(STAMP)  ## throughput benchmarks: environment (bare libsumo vs full ste
 	$(PY) scripts/bench_env.py --json docs/results/bench_env.json
 	$(PY) scripts/bench_train.py --json docs/results/bench_train.json
 
-train-bottleneck: $(STAMP)  ## train the decision policy on the bottleneck (METHOD=truesvo|macad STEPS SEED); resumes an interrupted run
-	$(VENV)/bin/sumo-svo train --scenario bottleneck --method $(METHOD) --seed $(SEED) --steps $(STEPS) --out runs/bottleneck-$(METHOD)-s$(SEED) --resume
+train-bottleneck: $(STAMP)  ## train the decision policy on the bottleneck (METHOD=truesvo|macad STEPS SEED ARGS='--set ...'); resumes an interrupted run
+	$(VENV)/bin/sumo-svo train --scenario bottleneck --method $(METHOD) --seed $(SEED) --steps $(STEPS) --out runs/bottleneck-$(METHOD)-s$(SEED) --resume $(ARGS)
 
 train-merge: $(STAMP)  ## the same on the merge scenario
-	$(VENV)/bin/sumo-svo train --scenario merge --method $(METHOD) --seed $(SEED) --steps $(STEPS) --out runs/merge-$(METHOD)-s$(SEED) --resume
+	$(VENV)/bin/sumo-svo train --scenario merge --method $(METHOD) --seed $(SEED) --steps $(STEPS) --out runs/merge-$(METHOD)-s$(SEED) --resume $(ARGS)
 
 eval: $(STAMP)  ## evaluate $(RUN)/best.pt on SCENARIO: EPISODES episodes at 20 agents -> $(RUN)/eval-200.csv
 	$(VENV)/bin/sumo-svo eval --checkpoint $(RUN)/best.pt --scenario $(SCENARIO) --episodes $(EPISODES) --agents 20 --seed $(SEED) --csv $(RUN)/eval-$(EPISODES).csv
