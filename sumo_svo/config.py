@@ -51,6 +51,14 @@ class VehicleConfig:
     """Steering PID derivative gain [-]."""
 
 
+DEFAULT_NEIGHBOUR_DISTANCE = 50.0
+"""d [m] for scenarios whose scenario.toml does not set one (issue 2: d = 50 m by default)."""
+
+SCENARIO_REWARD_KEYS = ("neighbour_distance",)
+"""RewardConfig fields a scenario.toml may default in its [reward] table (fields that depend on the
+traffic density of the network rather than on the method)."""
+
+
 @dataclass
 class RewardConfig:
     """Individual reward r_i (authors' terms) and SVO mixing over neighbours."""
@@ -64,8 +72,11 @@ class RewardConfig:
     alive: float = 0.0
     """Added to r_i in every step the agent acts (0 = the authors' reward); a positive value makes
     staying in the episode worth something, whatever the traffic around."""
-    neighbour_distance: float = 50.0
-    """d: learned agents within this Euclidean distance [m] enter the neighbour mean r^s_i."""
+    neighbour_distance: float | None = None
+    """d: learned agents within this Euclidean distance [m] enter the neighbour mean r^s_i. None (the
+    default) takes the scenario's value, `[reward] neighbour_distance` in its scenario.toml, or
+    DEFAULT_NEIGHBOUR_DISTANCE when it names none; `EnvConfig.validate` fills it in, so saved configs
+    always hold a number."""
     include_self: bool = False
     """True: the agent itself belongs to the set it averages over (the paper's D = {j : |p_i - p_j| <= d}
     read literally); False: only the other agents (j != i)."""
@@ -183,6 +194,13 @@ class EnvConfig:
                 "collisions of moveToXY-controlled vehicles (eclipse-sumo/sumo#6327), 'none' skips the check "
                 "altogether and 'remove' never removes remote-controlled vehicles"
             )
+        if self.reward.neighbour_distance is None:
+            self.reward.neighbour_distance = scenario_reward_defaults(self.scenario).get(
+                "neighbour_distance", DEFAULT_NEIGHBOUR_DISTANCE)
+        d = self.reward.neighbour_distance
+        if isinstance(d, bool) or not isinstance(d, (int, float)) or not d > 0:
+            raise ConfigError(f"reward.neighbour_distance={self.reward.neighbour_distance}: need a distance > 0 [m]")
+        self.reward.neighbour_distance = float(d)
         if self.reward.no_neighbour not in ("self", "zero"):
             raise ConfigError(f"reward.no_neighbour={self.reward.no_neighbour!r}: use 'self' or 'zero'")
         if self.reward.own_penalty not in ("full", "mixed"):
@@ -214,6 +232,25 @@ class EnvConfig:
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2, sort_keys=True)
+
+
+def scenario_reward_defaults(scenario: str) -> dict[str, Any]:
+    """The [reward] table of a scenario's scenario.toml (only SCENARIO_REWARD_KEYS; checked here)."""
+    from .networks import read_scenario_toml, scenario_dir
+
+    folder = scenario_dir(scenario)
+    table = read_scenario_toml(folder).get("reward", {})
+    if not isinstance(table, dict):
+        raise ConfigError(f"{folder / 'scenario.toml'}: 'reward' must be a table ([reward])")
+    unknown = sorted(set(table) - set(SCENARIO_REWARD_KEYS))
+    if unknown:
+        raise ConfigError(
+            f"{folder / 'scenario.toml'}: [reward] may set only {', '.join(SCENARIO_REWARD_KEYS)}, not "
+            f"{', '.join(unknown)}; set method-level reward terms with --set env.reward.FIELD=VALUE")
+    d = table.get("neighbour_distance")
+    if d is not None and (isinstance(d, bool) or not isinstance(d, (int, float)) or not d > 0):
+        raise ConfigError(f"{folder / 'scenario.toml'}: [reward] neighbour_distance = {d!r}: need a number > 0 [m]")
+    return {k: float(v) for k, v in table.items()}
 
 
 def _from_dict(cls: type, data: dict[str, Any]) -> Any:

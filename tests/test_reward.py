@@ -107,3 +107,31 @@ def test_include_self_averages_over_the_agent_and_its_neighbours():
     assert r_s[1] == pytest.approx((r[0] + 0.03) / 2)  # the neighbour's crash still counts for agent 1
     lone, _ = svo_mix(np.array([0.05]), np.array([1.0]), np.zeros((1, 1), dtype=bool), "zero", include_self=True)
     assert lone[0] == pytest.approx(0.05)  # never empty: the fallback is not used
+
+
+def test_neighbour_distance_comes_from_the_scenario_unless_set(scenario_copy):
+    from sumo_svo.cli import build_parser, train_config
+    from sumo_svo.config import DEFAULT_NEIGHBOUR_DISTANCE, ConfigError, EnvConfig, TrainConfig, apply_overrides
+
+    assert EnvConfig(scenario="bottleneck").validate().reward.neighbour_distance == 15.0  # networks/bottleneck/scenario.toml
+    assert EnvConfig(scenario="merge").validate().reward.neighbour_distance == DEFAULT_NEIGHBOUR_DISTANCE
+    # an explicit value wins over the scenario's, and is stored as a float (the config hash must not see 15 vs 15.0)
+    cfg = apply_overrides(TrainConfig(), ["env.reward.neighbour_distance=50"]).validate()
+    assert cfg.env.reward.neighbour_distance == 50.0 and isinstance(cfg.env.reward.neighbour_distance, float)
+    args = build_parser().parse_args(["train", "--scenario", "bottleneck", "--set", "env.reward.neighbour_distance=15"])
+    assert train_config(args).to_dict() == train_config(build_parser().parse_args(["train", "--scenario", "bottleneck"])).to_dict()
+    # the saved config holds the number, so a checkpoint keeps its d if scenario.toml changes later
+    assert TrainConfig().validate().to_dict()["env"]["reward"]["neighbour_distance"] == 15.0
+
+    folder = scenario_copy("bottleneck")
+    toml = (folder / "scenario.toml").read_text()
+    (folder / "scenario.toml").write_text(toml.replace("neighbour_distance = 15.0", "neighbour_distance = 30"))
+    assert EnvConfig(scenario=str(folder)).validate().reward.neighbour_distance == 30.0
+    (folder / "scenario.toml").write_text(toml.replace("neighbour_distance = 15.0", "neighbour_distance = -1.0"))
+    with pytest.raises(ConfigError, match="neighbour_distance = -1.0: need a number > 0"):
+        EnvConfig(scenario=str(folder)).validate()
+    (folder / "scenario.toml").write_text(toml.replace("neighbour_distance = 15.0", "speed = 0.1"))
+    with pytest.raises(ConfigError, match=r"\[reward\] may set only neighbour_distance, not speed"):
+        EnvConfig(scenario=str(folder)).validate()
+    with pytest.raises(ConfigError, match="neighbour_distance=0.0: need a distance > 0"):
+        apply_overrides(EnvConfig(), ["reward.neighbour_distance=0.0"]).validate()
