@@ -1,6 +1,7 @@
 """Markdown table (mean +- std over episodes) from per-episode CSVs, so docs/RESULTS.md is never typed in.
 
 Usage: python scripts/results_table.py docs/results/rollout-*.csv [--metrics success crash arrived speed]
+       python scripts/results_table.py --by-step runs/<run>/eval.csv ...   (the in-training evaluations, per step)
        python scripts/results_table.py --by-svo AGENTS.csv ...   (per-agent CSVs from --agents-csv: success
        and speed per SVO bin; the offroad share counts agents that left the road)
 """
@@ -27,6 +28,23 @@ def table(paths: list[str], metrics: list[str], labels: list[str] | None = None)
     return "\n".join(lines)
 
 
+def step_table(paths: list[str], metrics: list[str], labels: list[str] | None = None) -> str:
+    """Training eval.csv files (with a train_step column) -> one row per file and evaluation step."""
+    if labels is not None and len(labels) != len(paths):
+        raise SystemExit(f"--labels: {len(labels)} labels for {len(paths)} CSV files; give one per file")
+    head = ["run", "decisions", "episodes", *[f"{m} (%)" for m in metrics]]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for k, path in enumerate(paths):
+        df = pd.read_csv(path, comment="#")
+        if "train_step" not in df:
+            raise SystemExit(f"{path}: no train_step column; --by-step reads a run's eval.csv")
+        name = labels[k] if labels else Path(path).parent.name
+        for step, g in df.groupby("train_step"):
+            cells = [f"{g[m].mean():.1f}" for m in metrics]
+            lines.append("| " + " | ".join([name, f"{step:,}", str(len(g)), *cells]) + " |")
+    return "\n".join(lines)
+
+
 def svo_table(paths: list[str], bins: int = 5) -> str:
     """Per-agent CSVs -> success / off-road / speed (%) per SVO bin, one row per file and bin."""
     edges = [i / bins for i in range(bins + 1)]
@@ -50,11 +68,18 @@ def main() -> None:
     parser.add_argument("csv", nargs="+")
     parser.add_argument("--labels", nargs="+", help="policy column text, one per CSV (default: the CSV's policy)")
     parser.add_argument("--by-svo", action="store_true", help="the CSVs are per-agent CSVs: tabulate by SVO bin")
+    parser.add_argument("--by-step", action="store_true",
+                        help="the CSVs are runs' eval.csv files: one row per evaluation step (the learning curve)")
     parser.add_argument("--metrics", nargs="+", default=["success", "crash", "collision", "offroad", "arrived", "speed"])
     args = parser.parse_args()
     if args.by_svo and args.labels:
         parser.error("--labels applies to episode tables, not to --by-svo")
-    print(svo_table(args.csv) if args.by_svo else table(args.csv, args.metrics, args.labels))
+    if args.by_svo:
+        print(svo_table(args.csv))
+    elif args.by_step:
+        print(step_table(args.csv, args.metrics, args.labels))
+    else:
+        print(table(args.csv, args.metrics, args.labels))
 
 
 if __name__ == "__main__":

@@ -135,6 +135,12 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from .evaluate import rollout
     from .rl.trainer import LearnedPolicy, load_policy
 
+    import torch
+
+    if args.threads < 0:
+        raise SystemExit(f"sumo-svo eval: --threads {args.threads}: give a count >= 1, or 0 for torch's default")
+    if args.threads:
+        torch.set_num_threads(args.threads)
     cfg = env_config(args)
     env = SVOEnv(cfg)
     try:
@@ -198,6 +204,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv")
     p.add_argument("--agents-csv")
     p.add_argument("--device", default="cpu")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch intra-op threads (default 1: one 20-agent forward gains nothing from more, and several "
+                        "evaluations side by side slow down many times over when each spins 2+ threads; 0 = torch's default)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_eval)
     return parser

@@ -47,10 +47,11 @@ def test_critic_loss_falls_on_a_fixed_batch(filled):
     sac = SAC(cfg, env.features.static_table(), torch.device("cpu"))
     batch = buf.sample(128, np.random.default_rng(1), torch.device("cpu"))
     first = sac.update(batch)["critic_loss"]
-    for _ in range(150):
-        last = sac.update(batch)["critic_loss"]
-    assert last < 0.3 * first
-    assert sac.updates == 151
+    losses = [sac.update(batch)["critic_loss"] for _ in range(300)]
+    # single updates spike (the actor and temperature move too, and thread scheduling changes the float
+    # rounding), so compare the mean of the last 20 with the first: it ends ~1000x lower, asserted 10x
+    assert np.mean(losses[-20:]) < 0.1 * first
+    assert sac.updates == 301
 
 
 def test_sac_updates_are_deterministic(filled):  # D6

@@ -37,3 +37,16 @@ def test_table_labels_must_match_the_files(tmp_path):
     assert "| merge | mine | 2 | 20 | 60.0 ± 10.0 |" in mod.table([str(path)], ["success"], ["mine"])
     with pytest.raises(SystemExit, match="one per file"):
         mod.table([str(path)], ["success"], ["a", "b"])
+
+
+def test_step_table_gives_one_row_per_evaluation(tmp_path):
+    run = tmp_path / "merge-macad-s0"
+    run.mkdir()
+    df = pd.DataFrame({"train_step": [10000, 10000, 20000], "success": [40.0, 60.0, 90.0], "speed": [70.0, 80.0, 75.0]})
+    (run / "eval.csv").write_text("# meta\n" + df.to_csv(index=False))
+    mod = load("results_table")
+    lines = mod.step_table([str(run / "eval.csv")], ["success", "speed"]).splitlines()
+    assert lines[2:] == ["| merge-macad-s0 | 10,000 | 2 | 50.0 | 75.0 |", "| merge-macad-s0 | 20,000 | 1 | 90.0 | 75.0 |"]
+    (run / "ep.csv").write_text(df.drop(columns="train_step").to_csv(index=False))
+    with pytest.raises(SystemExit, match="no train_step column"):
+        mod.step_table([str(run / "ep.csv")], ["success"])

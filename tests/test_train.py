@@ -141,6 +141,8 @@ def test_bad_checkpoint_on_the_command_line(tmp_path):
     assert proc.returncode == 2 and "manifest" in proc.stderr
     proc = cli("eval", "--checkpoint", str(tmp_path / "none.pt"), "--episodes", "1")
     assert proc.returncode == 2 and "not found" in proc.stderr
+    proc = cli("eval", "--checkpoint", str(bad), "--threads", "-1")
+    assert proc.returncode != 0 and "--threads -1: give a count >= 1" in proc.stderr
     proc = cli("train", "--device", "cuda:3", "--steps", "1", "--out", str(tmp_path / "r"))
     if not torch.cuda.is_available():
         assert proc.returncode == 2 and "CUDA" in proc.stderr
