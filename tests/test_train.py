@@ -42,6 +42,10 @@ def test_train_cli_crosses_the_first_update_and_writes_its_outputs(tmp_path):
     rows = read_rows(out / "train.csv")
     assert len(rows) >= 3 and rows[-1]["updates"] != "0" and rows[-1]["critic_loss"] != ""
     assert len(read_rows(out / "eval.csv")) == 2
+    final = (out / "final.pt").read_bytes()
+    again = cli("train", "--scenario", "bottleneck", "--agents", "4", "--steps", "70", "--out", str(out), "--quiet", "--resume", *sets)
+    assert again.returncode == 0 and "is complete at 70 decisions" in again.stderr, again.stderr  # make train-* run twice
+    assert (out / "final.pt").read_bytes() == final and len(read_rows(out / "eval.csv")) == 2
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["method"] == "truesvo" and cfg["total_steps"] == 70 and cfg["sac"]["learning_starts"] == 60
     for name in ("best.pt", "final.pt", ckpt.latest(out).name):

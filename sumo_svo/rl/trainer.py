@@ -259,7 +259,7 @@ class Trainer:
             "buffer_step": self.step if (with_buffer and self.cfg.save_buffer) else -1,
             # The episode in progress (empty at episode boundaries): its actions so far and the buffer
             # rows of its agents' latest observations, to continue it exactly on resume.
-            "episode_actions": torch.as_tensor(np.array(self._episode_actions if not self.env.done else [], dtype=np.float64).reshape(-1, self.env.n, 2)),
+            "episode_actions": torch.as_tensor(self._pending_actions()),
             "episode_rows": torch.as_tensor(self._rows if not self.env.done else np.zeros(0, dtype=np.int64)),
         }
         path = ckpt.save(self.out / name, state, self._manifest_meta())
@@ -308,6 +308,12 @@ class Trainer:
 
     def run(self) -> dict:
         cfg, env, buf, sac = self.cfg, self.env, self.buffer, self.sac
+        if self.step >= cfg.total_steps and (self.out / "final.pt").exists():
+            self.close()  # resumed a finished run (e.g. `make train-bottleneck` again): nothing to do
+            print(f"[sumo-svo] {self.out} is complete at {self.step} decisions (final.pt); pass a larger --steps "
+                  "to train on", file=sys.stderr, flush=True)
+            return {"step": self.step, "episode": self.episode, "stopped": False, "last_eval_success": None,
+                    "best_eval_success": self.best_success, "updates": sac.updates}
         from tqdm import tqdm
 
         bar = tqdm(total=cfg.total_steps, initial=self.step, disable=not self.progress, unit="dec", dynamic_ncols=True,
@@ -341,6 +347,13 @@ class Trainer:
                 self.close()
         return {"step": self.step, "episode": self.episode, "stopped": stopped, "last_eval_success": last_eval,
                 "best_eval_success": self.best_success, "updates": sac.updates}
+
+    def _pending_actions(self) -> np.ndarray:
+        """(T, n, 2) actions of the episode in progress, replayed on resume; (0, n, 2) between episodes
+        (also before the first reset of a resumed process, when the environment has no agents yet)."""
+        if self.env.done or not self._episode_actions:
+            return np.zeros((0, self.env.n, 2))
+        return np.array(self._episode_actions, dtype=np.float64)
 
     def _start_episode(self) -> dict[str, np.ndarray]:
         """Reset for training episode k (seed + k). After a resume in the middle of an episode, replay its
