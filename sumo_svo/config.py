@@ -197,10 +197,9 @@ class EnvConfig:
         if self.reward.neighbour_distance is None:
             self.reward.neighbour_distance = scenario_reward_defaults(self.scenario).get(
                 "neighbour_distance", DEFAULT_NEIGHBOUR_DISTANCE)
-        d = self.reward.neighbour_distance
-        if isinstance(d, bool) or not isinstance(d, (int, float)) or not d > 0:
+        if not _is_distance(self.reward.neighbour_distance):
             raise ConfigError(f"reward.neighbour_distance={self.reward.neighbour_distance}: need a distance > 0 [m]")
-        self.reward.neighbour_distance = float(d)
+        self.reward.neighbour_distance = float(self.reward.neighbour_distance)
         if self.reward.no_neighbour not in ("self", "zero"):
             raise ConfigError(f"reward.no_neighbour={self.reward.no_neighbour!r}: use 'self' or 'zero'")
         if self.reward.own_penalty not in ("full", "mixed"):
@@ -234,6 +233,11 @@ class EnvConfig:
         return json.dumps(self.to_dict(), indent=2, sort_keys=True)
 
 
+def _is_distance(value: Any) -> bool:
+    """A number > 0 (bools, strings and NaN are not)."""
+    return not isinstance(value, bool) and isinstance(value, (int, float)) and value > 0
+
+
 def scenario_reward_defaults(scenario: str) -> dict[str, Any]:
     """The [reward] table of a scenario's scenario.toml (only SCENARIO_REWARD_KEYS; checked here)."""
     from .networks import read_scenario_toml, scenario_dir
@@ -248,7 +252,7 @@ def scenario_reward_defaults(scenario: str) -> dict[str, Any]:
             f"{folder / 'scenario.toml'}: [reward] may set only {', '.join(SCENARIO_REWARD_KEYS)}, not "
             f"{', '.join(unknown)}; set method-level reward terms with --set env.reward.FIELD=VALUE")
     d = table.get("neighbour_distance")
-    if d is not None and (isinstance(d, bool) or not isinstance(d, (int, float)) or not d > 0):
+    if d is not None and not _is_distance(d):
         raise ConfigError(f"{folder / 'scenario.toml'}: [reward] neighbour_distance = {d!r}: need a number > 0 [m]")
     return {k: float(v) for k, v in table.items()}
 

@@ -225,7 +225,9 @@ class Trainer:
         self.rng.bit_generator.state = json.loads(state["numpy_rng"])
         torch.set_rng_state(state["torch_rng"])
         buffer_dir = self.out / "buffer"
-        if state.get("buffer_step") == self.step and (buffer_dir / "meta.npy").exists():
+        if self.complete:
+            pass  # nothing left to train: run() returns at once, so the replay memory is not read (GBs)
+        elif state.get("buffer_step") == self.step and (buffer_dir / "meta.npy").exists():
             self.buffer.load_state({p.stem: np.load(p) for p in buffer_dir.glob("*.npy")})
             actions = state.get("episode_actions")
             if actions is not None and len(actions):
@@ -308,7 +310,7 @@ class Trainer:
 
     def run(self) -> dict:
         cfg, env, buf, sac = self.cfg, self.env, self.buffer, self.sac
-        if self.step >= cfg.total_steps and (self.out / "final.pt").exists():
+        if self.complete:
             self.close()  # resumed a finished run (e.g. `make train-bottleneck` again): nothing to do
             print(f"[sumo-svo] {self.out} is complete at {self.step} decisions (final.pt); pass a larger --steps "
                   "to train on", file=sys.stderr, flush=True)
@@ -347,6 +349,11 @@ class Trainer:
                 self.close()
         return {"step": self.step, "episode": self.episode, "stopped": stopped, "last_eval_success": last_eval,
                 "best_eval_success": self.best_success, "updates": sac.updates}
+
+    @property
+    def complete(self) -> bool:
+        """The run reached its budget and wrote final.pt (resuming it has nothing to do)."""
+        return self.step >= self.cfg.total_steps and (self.out / "final.pt").exists()
 
     def _pending_actions(self) -> np.ndarray:
         """(T, n, 2) actions of the episode in progress, replayed on resume; (0, n, 2) between episodes
