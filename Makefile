@@ -10,8 +10,14 @@ METHOD ?= truesvo
 STEPS  ?= 100000
 ARGS   ?=
 RUN     = runs/$(SCENARIO)-$(METHOD)-s$(SEED)
+# Stage 2 (make recog-bottleneck / recog-merge): the decision checkpoint the pipeline starts from.
+DECISION ?= checkpoints/$(SCENARIO)-truesvo-s0/best.pt
+SAMPLES ?= 800000
+WORKERS ?= 2
+RECOG_UPDATES ?= 150000
+RECOG_OUT ?= runs/recog-$(SCENARIO)
 
-.PHONY: help install test test-all networks check-networks rollout render bench train-bottleneck train-merge eval clean
+.PHONY: help install test test-all networks check-networks rollout render bench train-bottleneck train-merge eval voi recog recog-bottleneck recog-merge clean
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-18s %s\n", $$1, $$2}'
@@ -55,6 +61,22 @@ train-merge: $(STAMP)  ## the same on the merge scenario
 
 eval: $(STAMP)  ## evaluate $(RUN)/best.pt on SCENARIO: EPISODES episodes at 20 agents -> $(RUN)/eval-200.csv
 	$(VENV)/bin/sumo-svo eval --checkpoint $(RUN)/best.pt --scenario $(SCENARIO) --episodes $(EPISODES) --agents 20 --seed $(SEED) --csv $(RUN)/eval-$(EPISODES).csv
+
+voi: $(STAMP)  ## value of SVO information of $(RUN)/best.pt: true vs constant:0.5, noise, none on the same EPISODES seeds -> $(RUN)/voi/
+	$(VENV)/bin/sumo-svo voi --checkpoint $(RUN)/best.pt --scenario $(SCENARIO) --episodes $(EPISODES) --agents 20 --seed $(SEED) --out $(RUN)/voi
+
+recog: $(STAMP)  ## stage 2 on SCENARIO from DECISION: collect SAMPLES, train the 3 recognition variants, evaluate Recog vs the controls
+	$(VENV)/bin/sumo-svo collect --checkpoint $(DECISION) --scenario $(SCENARIO) --samples $(SAMPLES) --workers $(WORKERS) --out data/$(SCENARIO)
+	for v in full wo-map wo-attention; do \
+	  $(VENV)/bin/sumo-svo train-recog --data data/$(SCENARIO) --variant $$v --updates $(RECOG_UPDATES) --out $(RECOG_OUT)-$$v --resume || exit 1; done
+	$(VENV)/bin/sumo-svo voi --checkpoint $(DECISION) --scenario $(SCENARIO) --episodes $(EPISODES) --agents 20 --seed $(SEED) \
+	  --sources true recog:$(RECOG_OUT)-full/best.pt recog-mean:$(RECOG_OUT)-full/best.pt constant:0.5 noise none --reuse --out $(RECOG_OUT)-voi
+
+recog-bottleneck:  ## `make recog` on the bottleneck (DECISION=... to start from another decision checkpoint)
+	$(MAKE) recog SCENARIO=bottleneck
+
+recog-merge:  ## `make recog` on the merge
+	$(MAKE) recog SCENARIO=merge
 
 clean:  ## remove the virtualenv and outputs
 	rm -rf $(VENV) out build *.egg-info

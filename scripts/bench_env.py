@@ -6,7 +6,11 @@
     VectorNet observations, driven by the scripted idm policy (its own time is not counted).
 
 Prints decisions/s, agent-decisions/s, simulated agent-seconds per wall second, the cost ratio
-(b)/(a) and peak RSS. Usage: python scripts/bench_env.py [--episodes 6] [--json out.json]
+(b)/(a) and peak RSS. Then (c) the step cost against the number of live agents: 20 agents with all
+live, 20 with half of them finished at the start (removed, as finished agents are), and 10 agents, so
+that the cost of finished agents shows (proportional = the half-finished step costs what 10 agents do);
+and (d) the same 20-agent step over traci (the backend of a second environment in one process).
+Usage: python scripts/bench_env.py [--episodes 6] [--json out.json]
 """
 from __future__ import annotations
 
@@ -73,6 +77,33 @@ def full_env(env: SVOEnv, episodes: int) -> dict:
     return {"wall_s": env_time, "decisions": decisions, "agent_decisions": agent_steps}
 
 
+def live_cost(scenario: str, n: int, finish: int, episodes: int, steps: int = 40, backend: str = "libsumo") -> dict:
+    """ms per env.step over the first `steps` decisions of each episode, with `finish` of the n agents
+    finished (deactivated and removed from SUMO) right after the reset; idm drives the others."""
+    env = SVOEnv(EnvConfig(scenario=scenario, n_agents=n, sumo_backend=backend))
+    policy = IDMPolicy()
+    wall, count, live = 0.0, 0, 0
+    try:
+        for ep in range(episodes):
+            env.reset(seed=100 + ep)
+            if finish:
+                gone = np.arange(n - finish, n)
+                env.active[gone] = False
+                env.bridge.remove_agents([env.agent_ids[i] for i in gone])
+            for _ in range(steps):
+                if env.done:
+                    break
+                actions = policy(env)
+                live += int(env.active.sum())
+                t = time.perf_counter()
+                env.step(actions)
+                wall += time.perf_counter() - t
+                count += 1
+    finally:
+        env.close()
+    return {"ms_per_step": 1e3 * wall / max(count, 1), "mean_live": live / max(count, 1), "steps": count}
+
+
 def rates(r: dict, dt: float) -> dict:
     return {
         "decisions_per_s": r["decisions"] / r["wall_s"],
@@ -109,9 +140,23 @@ def main() -> None:
     target = 2000.0
     got = twenty["env"]["sim_agent_seconds_per_s"]
     print(f"target at 20 agents: >= {target:.0f} simulated agent-s per wall s; measured {got:.0f} ({got / target:.2f}x target)")
+    print("\nstep cost against live agents (merge, first 40 decisions of each episode, idm):")
+    live = {
+        "20 agents, all live": live_cost("merge", 20, 0, args.episodes),
+        "20 agents, 10 finished": live_cost("merge", 20, 10, args.episodes),
+        "10 agents, all live": live_cost("merge", 10, 0, args.episodes),
+        "20 agents over traci": live_cost("merge", 20, 0, args.episodes, backend="traci"),
+    }
+    for name, r in live.items():
+        print(f"  {name:24s} {r['ms_per_step']:6.3f} ms/step  ({r['mean_live']:.1f} live on average)")
+    half, ten, full20 = live["20 agents, 10 finished"], live["10 agents, all live"], live["20 agents, all live"]
+    print(f"  half finished / 10 agents: {half['ms_per_step'] / ten['ms_per_step']:.2f} (1.00 = finished agents cost nothing); "
+          f"half finished / all live: {half['ms_per_step'] / full20['ms_per_step']:.2f}; "
+          f"traci / libsumo: {live['20 agents over traci']['ms_per_step'] / full20['ms_per_step']:.2f}")
+    print(f"  20-agent step: {full20['ms_per_step']:.3f} ms (target <= 1 ms: {full20['ms_per_step'] / 1.0:.2f}x)")
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump({"results": results, "peak_rss_mib": peak}, fh, indent=2)
+            json.dump({"results": results, "live_cost": live, "peak_rss_mib": peak}, fh, indent=2)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,10 @@
 """Markdown table (mean +- std over episodes) from per-episode CSVs, so docs/RESULTS.md is never typed in.
 
 Usage: python scripts/results_table.py docs/results/rollout-*.csv [--metrics success crash arrived speed]
+       python scripts/results_table.py --group truesvo=a-s0.csv,a-s1.csv,a-s2.csv --group macad=b-s0.csv,b-s1.csv,b-s2.csv
+           [--reference macad]   (over training seeds: each seed's row, then the mean with a 95 % interval from a
+           two-level bootstrap over seeds and their episodes, as rliable does; with --reference, each group's
+           difference from it, paired by seed index and evaluation episode)
        python scripts/results_table.py --by-step runs/<run>/eval.csv ...   (the in-training evaluations, per step)
        python scripts/results_table.py --by-svo AGENTS.csv ...   (per-agent CSVs from --agents-csv: success
        and speed per SVO bin; the offroad share counts agents that left the road)
@@ -63,14 +67,62 @@ def svo_table(paths: list[str], bins: int = 5) -> str:
     return "\n".join(lines)
 
 
+def seeds_table(groups: list[str], metrics: list[str], reference: str | None = None, resamples: int = 10_000) -> str:
+    """--group LABEL=csv,csv,...: per-seed rows and the over-seeds mean with an interval."""
+    import numpy as np
+
+    from sumo_svo.stats import paired_seeds_difference, seeds_bootstrap
+
+    parsed: dict[str, list] = {}
+    for g in groups:
+        if "=" not in g:
+            raise SystemExit(f"--group {g!r}: use LABEL=file.csv,file.csv,...")
+        label, files = g.split("=", 1)
+        parsed[label] = [pd.read_csv(f, comment="#") for f in files.split(",") if f]
+    if reference is not None and reference not in parsed:
+        raise SystemExit(f"--reference {reference!r}: not one of the groups {list(parsed)}")
+    head = ["method", "seeds", "episodes", *[f"{m} (%)" for m in metrics]]
+    if reference:
+        head += [f"{m} - {reference}" for m in metrics]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for label, frames in parsed.items():
+        for k, df in enumerate(frames):
+            cells = [f"{df[m].mean():.1f}" for m in metrics]
+            lines.append("| " + " | ".join([f"{label} (seed {k})", "1", str(len(df)), *cells] + [""] * (len(metrics) if reference else 0)) + " |")
+        cells = []
+        for m in metrics:
+            mean, lo, hi = seeds_bootstrap([df[m].to_numpy() for df in frames], resamples)
+            cells.append(f"{mean:.1f} [{lo:.1f}, {hi:.1f}]")
+        if reference:
+            ref = parsed[reference]
+            for m in metrics:
+                if label == reference:
+                    cells.append("")
+                    continue
+                for df, rf in zip(frames, ref):
+                    if list(df["seed"]) != list(rf["seed"]):
+                        raise SystemExit(f"{label} vs {reference}: evaluated on other episode seeds; pair the same seeds")
+                d = paired_seeds_difference([df[m].to_numpy() for df in frames], [rf[m].to_numpy() for rf in ref], resamples)
+                cells.append(f"{d[0]:+.1f} [{d[1]:+.1f}, {d[2]:+.1f}]")
+        lines.append("| " + " | ".join([f"**{label}** (mean over seeds)", str(len(frames)),
+                                        str(int(np.sum([len(f) for f in frames]))), *cells]) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("csv", nargs="+")
+    parser.add_argument("csv", nargs="*")
     parser.add_argument("--labels", nargs="+", help="policy column text, one per CSV (default: the CSV's policy)")
     parser.add_argument("--by-svo", action="store_true", help="the CSVs are per-agent CSVs: tabulate by SVO bin")
     parser.add_argument("--by-step", action="store_true",
                         help="the CSVs are runs' eval.csv files: one row per evaluation step (the learning curve)")
     parser.add_argument("--metrics", nargs="+", default=["success", "crash", "collision", "offroad", "arrived", "speed"])
+    parser.add_argument("--group", action="append", help="LABEL=csv,csv,...: one evaluation CSV per training seed")
+    parser.add_argument("--reference", help="with --group: the group the others are compared with (paired)")
+    args, rest = parser.parse_known_args()
+    if args.group:
+        print(seeds_table(args.group, args.metrics, args.reference))
+        return
     args = parser.parse_args()
     if args.by_svo and args.labels:
         parser.error("--labels applies to episode tables, not to --by-svo")

@@ -6,6 +6,8 @@
 __version__ = "0.1.0"
 
 from .config import EnvConfig  # noqa: E402
-from .env import SVOEnv, SVOParallelEnv, parallel_env  # noqa: E402
+from .env import SVOEnv, SVOParallelEnv, aec_env, parallel_env  # noqa: E402
 
-__all__ = ["EnvConfig", "SVOEnv", "SVOParallelEnv", "parallel_env", "__version__"]
+env = aec_env  # PettingZoo's module convention: `mod.env()` (AEC) next to `mod.parallel_env()`
+
+__all__ = ["EnvConfig", "SVOEnv", "SVOParallelEnv", "aec_env", "env", "parallel_env", "__version__"]

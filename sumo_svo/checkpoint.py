@@ -20,22 +20,9 @@ from pathlib import Path
 import torch
 
 from . import __version__
+from .errors import CheckpointCorruptError, CheckpointError, IncompatibleCheckpointError, WriteFailedError  # noqa: F401 (re-exported)
 
 FORMAT_VERSION = 1
-
-
-class CheckpointError(RuntimeError):
-    """A checkpoint is missing or cannot be used."""
-
-
-class CheckpointCorruptError(CheckpointError):
-    def __init__(self, path: Path, reason: str):
-        super().__init__(f"checkpoint {path} is corrupt: {reason}")
-        self.path, self.reason = path, reason
-
-
-class IncompatibleCheckpointError(CheckpointError):
-    """The checkpoint was made by an incompatible format, package or architecture."""
 
 
 def sha256(path: Path) -> str:
@@ -47,13 +34,22 @@ def sha256(path: Path) -> str:
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    """Write to a temp file in the same folder, fsync, rename: readers see the old or the new file, never a
+    part. A failure removes the temp file and raises WriteFailedError naming the file and the size."""
+    path = Path(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise WriteFailedError(path, len(data), exc) from None
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise WriteFailedError(path, len(data), exc) from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -76,18 +72,37 @@ def save(path: Path, state: dict, meta: dict) -> Path:
     """Write `state` to path (.pt) and its manifest (.json), atomically. Returns the .pt path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise WriteFailedError(path, None, exc) from None
     os.close(fd)
     try:
         torch.save(state, tmp)
         digest = sha256(Path(tmp))
         os.replace(tmp, path)
+    except (OSError, RuntimeError) as exc:  # torch.save reports a full disk as RuntimeError
+        Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, RuntimeError) and "write" not in str(exc).lower() and "file" not in str(exc).lower():
+            raise
+        raise WriteFailedError(path, _state_bytes(state), exc) from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     manifest = {"format_version": FORMAT_VERSION, "versions": versions(), "sha256": digest, "file": path.name, **meta}
     atomic_write_bytes(path.with_suffix(".json"), json.dumps(manifest, indent=2, sort_keys=True).encode())
     return path
+
+
+def _state_bytes(state) -> int:
+    """Roughly what torch.save writes for `state`: the bytes of its tensors."""
+    if isinstance(state, torch.Tensor):
+        return state.numel() * state.element_size()
+    if isinstance(state, dict):
+        return sum(_state_bytes(v) for v in state.values())
+    if isinstance(state, (list, tuple)):
+        return sum(_state_bytes(v) for v in state)
+    return 64
 
 
 def read_manifest(path: Path) -> dict:
@@ -143,7 +158,12 @@ def latest(folder: Path) -> Path | None:
 
 def clean_temp_files(folder: Path) -> list[Path]:
     """Remove the temp files of interrupted saves; returns what was removed."""
+    import shutil
+
     removed = [p for p in Path(folder).glob("*.tmp")]
     for p in removed:
-        p.unlink(missing_ok=True)
+        if p.is_dir():  # buffer.tmp/ of an interrupted replay-memory save
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            p.unlink(missing_ok=True)
     return removed

@@ -1,15 +1,16 @@
-"""`sumo-svo` command line: netgen, rollout, render (training and evaluation commands join later)."""
+"""`sumo-svo` command line: netgen, rollout, render, train, eval, voi."""
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import sys
 from pathlib import Path
 
-from .config import ConfigError, EnvConfig, apply_overrides
+from .config import RECOGNITION_VARIANTS, ConfigError, EnvConfig, apply_overrides
 from .networks import ScenarioError
-from .checkpoint import CheckpointError
-from .rl.trainer import OutputDirLockedError
+from .errors import CheckpointError, OutputDirLockedError, WriteFailedError
+from .methods import METHODS
 from .sim import SumoError
 
 
@@ -25,6 +26,15 @@ def parse_svo(text: str) -> str:
     if not 0.0 <= phi <= 1.0:
         raise argparse.ArgumentTypeError(f"--svo {text!r}: PHI must lie in [0, 1]")
     return str(phi)
+
+
+def check_counts(args: argparse.Namespace) -> None:
+    """Refuse counts that would run nothing or make no sense, before anything starts."""
+    for name, least in (("episodes", 1), ("samples", 1), ("agents", 0), ("seed", 0), ("background", 0), ("workers", 1)):
+        value = getattr(args, name, None)
+        if value is not None and value < least:
+            extra = " (0 draws 8-20 agents per episode, as in training)" if name == "agents" else ""
+            raise ConfigError(f"--{name} {value:g}: need at least {least}{extra}")
 
 
 def add_env_args(p: argparse.ArgumentParser) -> None:
@@ -130,29 +140,83 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 130 if summary["stopped"] else 0
 
 
+def set_threads(command: str, threads: int) -> None:
+    import torch
+
+    if threads < 0:
+        raise ConfigError(f"sumo-svo {command}: --threads {threads}: give a count >= 1, or 0 for torch's default")
+    if threads:
+        torch.set_num_threads(threads)
+
+
 def cmd_eval(args: argparse.Namespace) -> int:
     from .env import SVOEnv
     from .evaluate import rollout
-    from .rl.trainer import LearnedPolicy, load_policy
+    from .checkpoint import sha256
+    from .learned import LearnedPolicy, load_policy
+    from .svo_sources import parse_source
 
-    import torch
-
-    if args.threads < 0:
-        raise SystemExit(f"sumo-svo eval: --threads {args.threads}: give a count >= 1, or 0 for torch's default")
-    if args.threads:
-        torch.set_num_threads(args.threads)
+    set_threads("eval", args.threads)
+    source = parse_source(args.neighbour_svo) if args.neighbour_svo else None  # bad specs fail before SUMO starts
     cfg = env_config(args)
     env = SVOEnv(cfg)
     try:
-        sac, train_cfg = load_policy(args.checkpoint, args.device, env)
-        policy = LearnedPolicy(sac, train_cfg.method, deterministic=True)
+        net, train_cfg = load_policy(args.checkpoint, args.device, env)
+        policy = LearnedPolicy(net, train_cfg.method, deterministic=True, source=source, device=args.device)
         rows = rollout(env, policy, train_cfg.method, args.episodes, args.seed, args.csv, args.agents_csv,
-                       progress=not args.quiet, metadata={"checkpoint": str(args.checkpoint)})
+                       progress=not args.quiet, steps_csv_path=args.steps_csv,
+                       metadata={"checkpoint": str(args.checkpoint), "checkpoint_sha256": sha256(Path(args.checkpoint))})
     finally:
         env.close()
+    if hasattr(policy.source, "episode_metrics"):
+        errors = [r["recog_error"] for r in rows if r["recog_error"] == r["recog_error"]]
+        print(f"  recognition error (mean |phi_hat - phi|, chance 0.25): {sum(errors) / max(len(errors), 1):.4f}")
     print_summary(f"{args.checkpoint} ({train_cfg.method}) on {cfg.scenario}, {args.episodes} episodes at "
-                  f"{args.agents or '8-20'} agents, svo {cfg.svo}:", rows)
+                  f"{args.agents or '8-20'} agents, svo {cfg.svo}, neighbour SVOs {policy.source.spec}:", rows)
     return 0
+
+
+def cmd_collect(args: argparse.Namespace) -> int:
+    from .recognition.collect import collect
+
+    collect(args.checkpoint, args.scenario, args.samples, args.out, seed=args.seed, workers=args.workers,
+            episodes_per_shard=args.episodes_per_shard, stochastic=args.stochastic, env_overrides=args.set,
+            progress=not args.quiet)
+    return 0
+
+
+def cmd_train_recog(args: argparse.Namespace) -> int:
+    from .config import RecognitionModelConfig, RecognitionTrainConfig
+    from .recognition.train import RecognitionTrainer
+
+    cfg = RecognitionTrainConfig(model=RecognitionModelConfig.preset(args.model, args.variant), seed=args.seed)
+    if args.updates is not None:
+        cfg.updates = args.updates
+    cfg = apply_overrides(cfg, args.set).validate()
+    trainer = RecognitionTrainer(cfg, args.data, args.out, resume=args.resume, progress=not args.quiet)
+    print(f"training the {cfg.model.variant} recognition network on {args.data} for {cfg.updates} updates -> {args.out}", flush=True)
+    print(json.dumps(trainer.run()))
+    return 0
+
+
+def cmd_voi(args: argparse.Namespace) -> int:
+    from .voi import run_voi
+
+    set_threads("voi", args.threads)
+    cfg = env_config(args)
+    report = run_voi(cfg, args.checkpoint, args.sources, args.episodes, args.seed, args.out, device=args.device,
+                     from_csv=args.from_csv, window=args.window, resamples=args.resamples, progress=not args.quiet,
+                     reuse=args.reuse)
+    print(report)
+    return 0
+
+
+def add_torch_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch intra-op threads (default 1: one 20-agent forward gains nothing from more, and several "
+                        "evaluations side by side slow down many times over when each spins 2+ threads; 0 = torch's default)")
+    p.add_argument("--quiet", action="store_true")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -185,7 +249,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("train", help="train the decision policy (stage 1) with shared-parameter SAC")
     add_env_args(p)
     p.set_defaults(agents=0)  # training draws 8-20 agents per episode
-    p.add_argument("--method", choices=["truesvo", "macad"], default="truesvo")
+    p.add_argument("--method", choices=list(METHODS), default="truesvo",
+                   help="; ".join(f"{m.name}: {m.summary}" for m in METHODS.values()))
     p.add_argument("--model", choices=["small", "paper-fast", "paper"], default="small", help="network preset (README, Training)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=int, help="budget in decisions (default: TrainConfig.total_steps)")
@@ -203,21 +268,75 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--csv")
     p.add_argument("--agents-csv")
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--threads", type=int, default=1,
-                   help="torch intra-op threads (default 1: one 20-agent forward gains nothing from more, and several "
-                        "evaluations side by side slow down many times over when each spins 2+ threads; 0 = torch's default)")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--steps-csv", help="with a recog source: one row per episode and step (recognition error, pairs)")
+    p.add_argument("--neighbour-svo", metavar="SOURCE",
+                   help="what fills the neighbours' SVO inputs: true | constant:X | noise | none | recog:PATH | recog-mean:PATH "
+                        "(default: the method's training source; the ego's own slot always follows the method)")
+    add_torch_args(p)
     p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("collect", help="collect the recognition dataset from rollouts of a decision policy (stage 2)")
+    p.add_argument("--checkpoint", required=True, help="the decision policy (.pt) that drives, with true SVOs")
+    p.add_argument("--scenario", default="bottleneck")
+    p.add_argument("--samples", type=int, default=800_000, help="agent-decisions to store (default 800,000, the authors')")
+    p.add_argument("--out", required=True, help="dataset folder (shards + manifest.json)")
+    p.add_argument("--seed", type=int, default=0, help="episode k is reset with seed SEED + k")
+    p.add_argument("--workers", type=int, default=1, help="parallel processes (one SUMO each); the data do not depend on it")
+    p.add_argument("--episodes-per-shard", type=int, default=10)
+    p.add_argument("--stochastic", action="store_true", help="sample actions instead of the deterministic policy")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="override an EnvConfig field")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_collect)
+
+    p = sub.add_parser("train-recog", help="train a recognition network on a collected dataset (stage 2)")
+    p.add_argument("--data", required=True, help="a dataset folder written by `sumo-svo collect`")
+    p.add_argument("--variant", choices=list(RECOGNITION_VARIANTS), default="full")
+    p.add_argument("--model", choices=["small", "paper"], default="small", help="network preset (tokens 64 or 160)")
+    p.add_argument("--updates", type=int, help="budget in updates (default RecognitionTrainConfig.updates)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True)
+    p.add_argument("--resume", action="store_true")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                   help="override a RecognitionTrainConfig field, e.g. --set lr=1e-4 --set eval_every=1000")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_train_recog)
+
+    p = sub.add_parser("voi", help="value of SVO information: paired evaluation of neighbour-SVO sources with bootstrap intervals")
+    add_env_args(p)
+    p.add_argument("--checkpoint", required=True)
+    p.add_argument("--sources", nargs="+", default=["true", "constant:0.5", "noise", "none"],
+                   help="neighbour-SVO sources; the first is the reference the others are compared with")
+    p.add_argument("--episodes", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0, help="episode k uses seed SEED + k for every source (paired)")
+    p.add_argument("--out", required=True, help="folder for eval-<source>.csv, agents-<source>.csv and voi.md")
+    p.add_argument("--from-csv", action="store_true", help="only recompute the report from the CSVs in --out")
+    p.add_argument("--reuse", action="store_true",
+                   help="skip sources whose CSVs in --out already hold this evaluation (same checkpoint, seeds, count)")
+    p.add_argument("--window", type=float, default=3.0, help="seconds within which two agents contest a conflict point")
+    p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples")
+    add_torch_args(p)
+    p.set_defaults(func=cmd_voi)
     return parser
+
+
+_IO_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOENT, errno.EISDIR,
+              errno.ENOTDIR, errno.EFBIG, errno.EIO}
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        check_counts(args)
         return args.func(args)
-    except (ConfigError, ScenarioError, SumoError, CheckpointError, OutputDirLockedError) as exc:
+    except (ConfigError, ScenarioError, SumoError, CheckpointError, OutputDirLockedError, WriteFailedError) as exc:
         print(f"sumo-svo: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # any other failed read or write: one line, the file and the reason
+        if exc.errno not in _IO_ERRNOS:
+            raise
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"sumo-svo: error: cannot access{where}: {exc.strerror or exc}; free space, fix the permissions or "
+              "choose another path, then rerun", file=sys.stderr)
         return 2
 
 

@@ -6,6 +6,7 @@ the CLI can override any field with `--set section.field=value`.
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import math
@@ -159,13 +160,19 @@ class EnvConfig:
     """Path of a SUMO FCD XML output for replay in sumo-gui (None = off)."""
     gui: bool = False
     """Run sumo-gui through traci instead of libsumo (needs a display)."""
+    sumo_backend: str = "auto"
+    """"auto": libsumo (in-process, fast) unless another environment of this process holds it, then traci
+    (a SUMO subprocess with its own connection label); "libsumo": refuse a second environment
+    (SumoBusyError); "traci": always a subprocess."""
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     events: EventConfig = field(default_factory=EventConfig)
     observation: ObservationConfig = field(default_factory=ObservationConfig)
 
     def validate(self) -> "EnvConfig":
-        """Raise ConfigError naming the first invalid field; returns self for chaining."""
+        """Raise ConfigError naming the first invalid field; else return a checked, resolved *copy* (the
+        scenario's defaults filled in: reward.neighbour_distance). The caller's object is never changed."""
+        self = copy.deepcopy(self)
         if self.n_agents is not None and self.n_agents < 1:
             raise ConfigError(f"n_agents={self.n_agents}: need at least 1 agent (or None to draw 8-20)")
         if not 1 <= self.min_agents <= self.max_agents:
@@ -188,6 +195,8 @@ class EnvConfig:
             raise ConfigError(f"decision_dt={self.decision_dt}: SUMO counts whole milliseconds")
         if self.horizon < 1:
             raise ConfigError(f"horizon={self.horizon}: need at least one decision")
+        if self.sumo_backend not in ("auto", "libsumo", "traci"):
+            raise ConfigError(f"sumo_backend={self.sumo_backend!r}: use 'auto', 'libsumo' or 'traci'")
         if self.collision_action != "warn":
             raise ConfigError(
                 f"collision_action={self.collision_action!r}: only 'warn' is allowed. With 'teleport' SUMO misses "
@@ -275,7 +284,9 @@ def _from_dict(cls: type, data: dict[str, Any]) -> Any:
 
 
 def apply_overrides(config: Any, overrides: list[str]) -> Any:
-    """Apply `section.field=value` strings (value parsed as JSON when it parses, else a string)."""
+    """Apply `section.field=value` strings to `config` (value parsed as JSON when it parses, else a
+    string), each checked against its field's declared type. The one path by which options change a
+    configuration (`--set` on the command line, keyword options of the environments)."""
     for item in overrides:
         if "=" not in item:
             raise ConfigError(f"override {item!r}: expected the form section.field=value, e.g. reward.speed=0.1")
@@ -290,19 +301,35 @@ def apply_overrides(config: Any, overrides: list[str]) -> Any:
             if not hasattr(target, part):
                 raise ConfigError(f"override {item!r}: no section {part!r}")
             target = getattr(target, part)
-        if not dataclasses.is_dataclass(target) or parts[-1] not in {f.name for f in dataclasses.fields(target)}:
+        fields = {f.name: f for f in dataclasses.fields(target)} if dataclasses.is_dataclass(target) else {}
+        if parts[-1] not in fields:
             raise ConfigError(f"override {item!r}: no field {parts[-1]!r} in {type(target).__name__}")
-        current = getattr(target, parts[-1])
-        if isinstance(current, float) and isinstance(value, int):
-            value = float(value)
-        if isinstance(current, tuple) and isinstance(value, list):
-            value = tuple(value)
-        setattr(target, parts[-1], value)
+        setattr(target, parts[-1], _typed(item, path, str(fields[parts[-1]].type), value))
     return config
 
 
-METHODS = ("truesvo", "macad")
-"""Training variants: which SVO inputs the policy sees and how rewards are mixed (see rl/batch.py)."""
+def _typed(item: str, path: str, declared: str, value: Any) -> Any:
+    """`value` as the declared field type ('int', 'float | None', 'tuple[float, float]', ...), or a ConfigError."""
+    t = declared.replace(" ", "")
+    optional = "|None" in t or t.startswith("None|")
+    base = t.replace("|None", "").replace("None|", "")
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if value is None and optional:
+        return None
+    if base == "bool" and isinstance(value, bool):
+        return value
+    if base == "int" and isinstance(value, int) and not isinstance(value, bool):
+        return value
+    if base == "float" and number:
+        return float(value)
+    if base == "str" and isinstance(value, str):
+        return value
+    if base.startswith("tuple") and isinstance(value, (list, tuple)) and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        return tuple(float(v) for v in value)
+    kinds = {"int": "an int", "float": "a float", "str": "a string", "bool": "a bool (true or false)"}
+    kind = kinds.get(base, "a tuple (a JSON list, e.g. [0, 3])" if base.startswith("tuple") else f"a {base} section")
+    raise ConfigError(f"override {item!r}: {path} is {kind}{' or null' if optional else ''}, got {value!r}")
 
 
 @dataclass
@@ -353,6 +380,81 @@ class ModelConfig:
         return presets[name]
 
 
+RECOGNITION_VARIANTS = ("full", "wo-map", "wo-attention")
+
+
+@dataclass
+class RecognitionModelConfig:
+    """Recognition network sizes (the paper's by default) and its variant (nn/recognition.py)."""
+
+    variant: str = "full"
+    """"full"; "wo-map" (keys/values: ego, vehicles and the own route only); "wo-attention" (a per-neighbour
+    MLP on its own trajectory)."""
+    d_token: int = 160
+    """Token width [paper: 160]."""
+    point_hidden: int = 64
+    """Width of the per-point MLP inside each DeepSet."""
+    heads: int = 4
+    """Attention heads [paper: 4]; d_token must be divisible by it."""
+    decoder_hidden: int = 256
+    """Hidden width of the decoder MLP (and of the wo-attention trajectory MLP)."""
+
+    def validate(self) -> "RecognitionModelConfig":
+        if self.variant not in RECOGNITION_VARIANTS:
+            raise ConfigError(f"recognition variant {self.variant!r}: use one of {', '.join(RECOGNITION_VARIANTS)}")
+        if self.d_token % self.heads:
+            raise ConfigError(f"recognition model: d_token={self.d_token} is not divisible by heads={self.heads}")
+        return self
+
+    @classmethod
+    def preset(cls, name: str, variant: str = "full") -> "RecognitionModelConfig":
+        """"paper": tokens of 160, 4 heads; "small": tokens of 64, phi width 32, decoder 128 (2-core budget)."""
+        presets = {"paper": cls(variant=variant),
+                   "small": cls(variant=variant, d_token=64, point_hidden=32, decoder_hidden=128)}
+        if name not in presets:
+            raise ConfigError(f"recognition model preset {name!r}: use one of {', '.join(presets)}")
+        return presets[name].validate()
+
+
+@dataclass
+class RecognitionTrainConfig:
+    """Training of the recognition network on a collected dataset (recognition/train.py)."""
+
+    model: RecognitionModelConfig = field(default_factory=lambda: RecognitionModelConfig.preset("small"))
+    lr: float = 3e-4
+    """Adam learning rate [authors: 3e-4]."""
+    batch_size: int = 128
+    """Samples (agents x decisions) per update [authors: 128]."""
+    updates: int = 150_000
+    """Budget in updates [authors: about 150,000]."""
+    eval_every: int = 2_000
+    """Updates between validation passes (an 'epoch' of the CSV) and checkpoints."""
+    patience: int = 8
+    """Stop after this many validation passes without a new best validation error."""
+    val_fraction: float = 0.1
+    """Share of the dataset's episodes held out for validation (split by episode, never by step)."""
+    seed: int = 0
+    threads: int = 1
+    """torch intra-op threads (0 = torch's default)."""
+    device: str = "cpu"
+
+    def validate(self) -> "RecognitionTrainConfig":
+        self.model.validate()
+        if not 0.0 < self.val_fraction < 1.0:
+            raise ConfigError(f"val_fraction={self.val_fraction}: need a share in (0, 1)")
+        for name in ("batch_size", "updates", "eval_every", "patience"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name}={getattr(self, name)}: need at least 1")
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "RecognitionTrainConfig":
+        return _from_dict(cls, data)
+
+
 @dataclass
 class SACConfig:
     """Soft actor-critic with one set of parameters shared by all agents (independent learners)."""
@@ -373,6 +475,11 @@ class SACConfig:
     """Gradient updates per environment decision (all agents' transitions of that decision)."""
     target_entropy: float | None = None
     """Entropy target of the automatic temperature; None = -action_dim."""
+    update_every: int = 1
+    """Decisions between update rounds (each of `updates_per_step` updates): 2 halves the update-to-data
+    ratio and the update time."""
+    alpha_min: float = 0.0
+    """Floor on the entropy temperature (0 = none): keeps exploration from collapsing late in training."""
     init_alpha: float = 0.1
     """Initial temperature."""
     grad_clip: float = 10.0
@@ -387,16 +494,17 @@ class TrainConfig:
     model: ModelConfig = field(default_factory=lambda: ModelConfig.preset("small"))
     sac: SACConfig = field(default_factory=SACConfig)
     method: str = "truesvo"
-    """"truesvo": SVO-mixed rewards, the policy sees its own and its neighbours' true SVOs;
-    "macad": every agent selfish (phi = 0 in the reward), no SVO inputs (zeros with known = 0)."""
+    """A registered method (sumo_svo.methods.METHODS): "truesvo" (SVO-mixed rewards, its own and its
+    neighbours' true SVOs as inputs) or "macad" (selfish, no SVO inputs)."""
     seed: int = 0
     """Seeds torch, the action sampler and the training episodes (episode k uses seed + k)."""
     total_steps: int = 100_000
     """Budget in environment decisions (each moves all live agents)."""
     eval_every: int = 10_000
     """Decisions between deterministic evaluations (0 = only at the end)."""
-    eval_episodes: int = 20
-    """Episodes per evaluation, on fixed seeds 10^6 + k, at eval_agents agents."""
+    eval_episodes: int = 50
+    """Episodes per evaluation, on fixed seeds 10^6 + k, at eval_agents agents (best.pt is selected on
+    them: 20-episode evaluations swung by 30 points between neighbouring checkpoints)."""
     eval_agents: int = 20
     checkpoint_every: int = 10_000
     """Decisions between checkpoints (written at the end of the episode that crosses the boundary)."""
@@ -410,10 +518,15 @@ class TrainConfig:
     """Also log scalars to <out>/tb (needs the tensorboard package)."""
 
     def validate(self) -> "TrainConfig":
-        if self.method not in METHODS:
-            raise ConfigError(f"method={self.method!r}: use one of {', '.join(METHODS)}")
-        self.env.validate()
+        """A checked, resolved copy (see EnvConfig.validate); the caller's object is never changed."""
+        from .methods import get_method  # the registry imports this module
+
+        self = copy.deepcopy(self)
+        get_method(self.method)
+        self.env = self.env.validate()
         self.model.validate()
+        if self.sac.update_every < 1 or self.sac.alpha_min < 0:
+            raise ConfigError(f"sac.update_every={self.sac.update_every} must be >= 1 and sac.alpha_min={self.sac.alpha_min} >= 0")
         if self.sac.batch_size < 1 or self.sac.buffer_size < self.sac.batch_size:
             raise ConfigError("sac.buffer_size must be >= sac.batch_size >= 1")
         if self.total_steps < 1:

@@ -8,6 +8,7 @@ sub-step motion needs 40 Hz, and that is ours; see README "Timing".
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,12 +54,12 @@ class SVOEnv:
     metadata = {"name": "sumo_svo_v0"}
 
     def __init__(self, config: EnvConfig | None = None, **overrides):
-        cfg = config or EnvConfig()
-        for key, value in overrides.items():
-            if not hasattr(cfg, key):
-                raise ConfigError(f"unknown environment option {key!r}; see sumo_svo.config.EnvConfig")
-            setattr(cfg, key, value)
-        self.cfg = cfg.validate()
+        fields = {f.name for f in dataclasses.fields(EnvConfig)}
+        unknown = sorted(set(overrides) - fields)
+        if unknown:
+            raise ConfigError(f"unknown environment option(s) {unknown}; see sumo_svo.config.EnvConfig")
+        # One override path: keyword options replace fields of a copy; the caller's config is never changed.
+        self.cfg = cfg = dataclasses.replace(config or EnvConfig(), **overrides).validate()
         self.scenario = load_scenario(cfg.scenario, cfg.events, cfg.observation)
         most = cfg.n_agents if cfg.n_agents is not None else cfg.max_agents
         if most > self.scenario.capacity:
@@ -72,7 +73,17 @@ class SVOEnv:
         self.bridge = SumoBridge(self.scenario, cfg)
         self.np_random, _ = seeding.np_random(None)
         self._done = True
+        self._started = False
         self.n = 0
+
+    # ------------------------------------------------------------------ pickling
+    def __getstate__(self) -> dict:
+        """Only the configuration travels: SUMO, sumolib and the episode are rebuilt in the receiving
+        process (an unpickled environment must be reset before it steps)."""
+        return {"config": self.cfg.to_dict()}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(EnvConfig.from_dict(state["config"]))
 
     # ------------------------------------------------------------------ episode set-up
     def reset(self, seed: int | None = None, n_agents: int | None = None) -> tuple[dict[str, np.ndarray], dict]:
@@ -118,6 +129,7 @@ class SVOEnv:
         self.bridge.start(sumo_seed)
         self.bridge.add_agents(self.agent_ids, route_index, poses)
         self._done = False
+        self._started = True
         obs, neighbours = self.features.build(self.history, self.active, svo, route_index)
         self.neighbour_index = neighbours
         self.obs = obs
@@ -139,9 +151,15 @@ class SVOEnv:
         return np.where(np.isfinite(actions), actions, 0.0)
 
     def step(self, actions: np.ndarray) -> StepResult:
-        """Advance one decision for all active agents. actions: (N, 2) in [-1, 1] (clipped), rows of inactive agents ignored."""
+        """Advance one decision for all active agents. actions: (N, 2) in [-1, 1] (clipped), rows of inactive agents ignored.
+
+        After the episode has ended, step() changes nothing and returns a result with no active agent (as
+        PettingZoo's own environments return empty dicts); before the first reset() (or after close()) it
+        raises EnvFinishedError."""
         if self._done:
-            raise EnvFinishedError("the episode has ended (or never started): call reset() before step()")
+            if not self._started:
+                raise EnvFinishedError("the episode never started (or the environment was closed): call reset() before step()")
+            return self._empty_result()
         cfg = self.cfg
         actions = self._check_actions(actions)
         acting = self.active.copy()
@@ -199,6 +217,14 @@ class SVOEnv:
         }
         return StepResult(obs, reward, terminated, truncated, acting, info)
 
+    def _empty_result(self) -> StepResult:
+        n = self.n
+        none = np.zeros(n, dtype=bool)
+        info = {"events": {k: none.copy() for k in EVENT_KINDS},
+                "reward_terms": {k: np.zeros(n) for k in ("collision", "departure", "speed", "alive", "total", "neighbour_mean")},
+                "neighbour_index": self.neighbour_index, "progress": np.zeros(n), "t": self.t}
+        return StepResult(self.obs, np.zeros(n), none.copy(), none.copy(), none.copy(), info)
+
     def _record(self, outcome: Outcome, removed: np.ndarray, speed: np.ndarray, acting: np.ndarray, reward: np.ndarray) -> None:
         for k in EVENT_KINDS:
             flag = removed if k == "removed_by_sumo" else getattr(outcome, k)
@@ -242,15 +268,36 @@ class SVOEnv:
     def close(self) -> None:
         """Close SUMO; calling it twice is fine."""
         self._done = True
+        self._started = False
         self.bridge.close()
 
 
+STATE_FEATURES = ("x", "y", "cos_heading", "sin_heading", "speed", "svo", "alive")
+"""Columns of the global state (`SVOParallelEnv.state()`): one row per possible agent, world metres."""
+
+
 class SVOParallelEnv(ParallelEnv):
-    """PettingZoo ParallelEnv over `SVOEnv`: observations, rewards, ... as dicts keyed by agent id."""
+    """PettingZoo ParallelEnv over `SVOEnv`: observations, rewards, ... as dicts keyed by agent id.
 
-    metadata = {"name": "sumo_svo_v0", "render_modes": [], "is_parallelizable": True}
+    - `render_mode`: None, "rgb_array" (render() returns an (H, W, 3) uint8 frame) or "human" (a
+      matplotlib window; needs a display).
+    - Picklable: only the configuration travels; SUMO and sumolib are rebuilt in the receiving process
+      (reset the copy before stepping it).
+    - `state()`: a fixed-shape global state (max_agents, 7) for centralised critics, `state_space` its space.
+    - Masks come as int8, the dtype of their MultiBinary spaces (the batched core keeps bools).
+    - step() after the last agent finished returns five empty dicts (PettingZoo's convention); step()
+      or state() before reset() raise EnvFinishedError.
+    - `pad_finished=True`: every possible agent stays in every dict (zeros once finished), for vector clients.
+    """
 
-    def __init__(self, config: EnvConfig | None = None, **overrides):
+    metadata = {"name": "sumo_svo_v0", "render_modes": ["rgb_array", "human"], "is_parallelizable": True, "render_fps": 4}
+
+    def __init__(self, config: EnvConfig | None = None, render_mode: str | None = None, pad_finished: bool = False,
+                 **overrides):
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ConfigError(f"render_mode={render_mode!r}: use None, 'rgb_array' or 'human'")
+        self.render_mode = render_mode
+        self.pad_finished = bool(pad_finished)
         self.core = SVOEnv(config, **overrides)
         cfg = self.core.cfg
         most = cfg.n_agents if cfg.n_agents is not None else cfg.max_agents
@@ -260,6 +307,32 @@ class SVOParallelEnv(ParallelEnv):
         self._act_space = self.core.action_space
         self.observation_spaces = {a: self._obs_space for a in self.possible_agents}
         self.action_spaces = {a: self._act_space for a in self.possible_agents}
+        xmin, ymin, xmax, ymax = self.core.scenario.bounds
+        pad = 50.0  # agents may leave the drawn area by a little before off-road ends them
+        low = np.array([xmin - pad, ymin - pad, -1, -1, 0, 0, 0], dtype=np.float32)
+        high = np.array([xmax + pad, ymax + pad, 1, 1, cfg.vehicle.max_speed, 1, 1], dtype=np.float32)
+        self.state_space = spaces.Box(np.tile(low, (most, 1)), np.tile(high, (most, 1)), dtype=np.float32)
+        self._window = None
+        self._zero_obs = {k: np.zeros(sp.shape, dtype=sp.dtype) for k, sp in self._obs_space.spaces.items()}
+
+    def __getstate__(self) -> dict:
+        return {"config": self.core.cfg.to_dict(), "render_mode": self.render_mode, "pad_finished": self.pad_finished}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(EnvConfig.from_dict(state["config"]), render_mode=state["render_mode"],
+                      pad_finished=state.get("pad_finished", False))
+
+    def _pad(self, out: tuple[dict, ...], done: bool) -> tuple[dict, ...]:
+        """pad_finished: every possible agent in every dict; agents that finished earlier (or are not in this
+        episode) get zero observations and rewards; at the episode's end every agent is done."""
+        obs, rew, term, trunc, infos = out
+        for a in self.possible_agents:
+            if a not in obs:
+                obs[a], rew[a], term[a], trunc[a], infos[a] = self._zero_obs, 0.0, False, False, {"padded": True}
+            if done and not term[a]:
+                trunc[a] = True
+        self.agents = [] if done else list(self.possible_agents)
+        return obs, rew, term, trunc, infos
 
     def observation_space(self, agent: str) -> spaces.Space:
         return self._obs_space
@@ -269,7 +342,7 @@ class SVOParallelEnv(ParallelEnv):
 
     @staticmethod
     def _row(obs: dict[str, np.ndarray], i: int) -> dict[str, np.ndarray]:
-        return {k: v[i] for k, v in obs.items()}
+        return {k: (v[i].astype(np.int8) if v.dtype == np.bool_ else v[i]) for k, v in obs.items()}
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         obs, info = self.core.reset(seed=seed)
@@ -279,7 +352,14 @@ class SVOParallelEnv(ParallelEnv):
                 "neighbours": self._neighbour_ids(info["neighbour_index"][i])}
             for i, a in enumerate(self.agents)
         }
-        return {a: self._row(obs, i) for i, a in enumerate(self.agents)}, infos
+        if self.render_mode == "human":
+            self.render()
+        out = {a: self._row(obs, i) for i, a in enumerate(self.agents)}
+        if self.pad_finished:
+            out.update({a: self._zero_obs for a in self.possible_agents if a not in out})
+            infos.update({a: {"padded": True} for a in self.possible_agents if a not in infos})
+            self.agents = list(self.possible_agents)
+        return out, infos
 
     def _neighbour_ids(self, row: np.ndarray) -> list[str]:
         return [self.core.agent_ids[j] for j in row[1:] if j >= 0]
@@ -287,9 +367,13 @@ class SVOParallelEnv(ParallelEnv):
     def step(self, actions: dict[str, np.ndarray]):
         core = self.core
         if core.done:
-            raise EnvFinishedError("the episode has ended: call reset() before step()")
-        unknown = set(actions) - set(self.agents)
-        missing = set(self.agents) - set(actions)
+            core.step(np.zeros((core.n, 2)))  # raises before the first reset; a no-op after the end
+            return {}, {}, {}, {}, {}
+        live = [core.agent_ids[i] for i in np.flatnonzero(core.active)]
+        if self.pad_finished:  # actions of padded agents are ignored
+            actions = {a: v for a, v in actions.items() if a in set(live)}
+        unknown = set(actions) - set(live)
+        missing = set(live) - set(actions)
         if unknown or missing:
             raise ActionError(
                 f"actions must have one entry per live agent: missing {sorted(missing)}, not live {sorted(unknown)}"
@@ -316,21 +400,84 @@ class SVOParallelEnv(ParallelEnv):
                 "reward_terms": {k: float(v[i]) for k, v in res.info["reward_terms"].items()},
                 "neighbours": self._neighbour_ids(res.info["neighbour_index"][i]),
             }
-        self.agents = [a for a in self.agents if not (term[a] or trunc[a])]
+        self.agents = [a for a in self.agents if a in obs and not (term[a] or trunc[a])]
+        if self.render_mode == "human":
+            self.render()
+        if self.pad_finished:
+            return self._pad((obs, rew, term, trunc, infos), core.done)
         return obs, rew, term, trunc, infos
 
     def state(self) -> np.ndarray:
-        """Global state: the (N, 4) poses [x, y, heading, speed] of all agents of the episode."""
-        return self.core.dynamics.poses.astype(np.float32)
+        """(max_agents, 7) float32 `STATE_FEATURES` per possible agent: pose, speed, SVO and an alive flag;
+        rows of agents not in the episode or finished are zero but for their SVO."""
+        core = self.core
+        if not core._started:
+            raise EnvFinishedError("state() before reset(): the global state exists once an episode has started")
+        out = np.zeros(self.state_space.shape, dtype=np.float32)
+        n = core.n
+        p = core.dynamics.poses
+        alive = core.active
+        out[:n, 0], out[:n, 1] = p[:, 0], p[:, 1]
+        out[:n, 2], out[:n, 3] = np.cos(p[:, 2]), np.sin(p[:, 2])
+        out[:n, 4] = np.clip(p[:, 3], 0.0, core.cfg.vehicle.max_speed)
+        out[:n, :5] *= alive[:, None]
+        out[:n, 5] = core.svo
+        out[:n, 6] = alive
+        return np.clip(out, self.state_space.low, self.state_space.high)
+
+    def render(self):
+        """"rgb_array": the current frame (H, W, 3) uint8; "human": draw it in a window; None: nothing."""
+        if self.render_mode is None:
+            return None
+        from .render import render_state
+
+        frame = render_state(self.core)
+        if self.render_mode == "rgb_array":
+            return frame
+        import matplotlib.pyplot as plt
+
+        if self._window is None:
+            try:
+                self._window = plt.figure("sumo-svo")
+            except Exception as exc:  # noqa: BLE001 - no display
+                raise ConfigError(f"render_mode='human' needs a display ({exc}); use render_mode='rgb_array'") from None
+        plt.figure(self._window.number)
+        plt.clf()
+        plt.imshow(frame)
+        plt.axis("off")
+        plt.pause(0.001)
+        return None
 
     def close(self) -> None:
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window)
+            self._window = None
         self.core.close()
 
 
-def parallel_env(scenario: str = "bottleneck", n_agents: int | None = 20, **options) -> SVOParallelEnv:
+def parallel_env(scenario: str = "bottleneck", n_agents: int | None = 20, max_cycles: int | None = None,
+                 render_mode: str | None = None, pad_finished: bool = False, **options) -> SVOParallelEnv:
     """PettingZoo-style factory: `sumo_svo.parallel_env(scenario="bottleneck", n_agents=20, svo="random", ...)`.
 
-    `scenario` is a built-in name or a scenario folder; other keywords are EnvConfig fields.
+    `scenario` is a built-in name or a scenario folder; `max_cycles` is PettingZoo's name for the horizon
+    (decisions per episode); `pad_finished=True` keeps every possible agent in every step (zero
+    observations and rewards once finished; all done together at the end), which fixed-size vector
+    clients (SuperSuit's pettingzoo_env_to_vec_env_v1, Stable-Baselines3) need; other keywords are
+    EnvConfig fields.
     """
+    if max_cycles is not None:
+        if "horizon" in options and options["horizon"] != max_cycles:
+            raise ConfigError(f"max_cycles={max_cycles} and horizon={options['horizon']} disagree: give one of them")
+        options["horizon"] = int(max_cycles)
     cfg = EnvConfig(scenario=str(scenario), n_agents=n_agents)
-    return SVOParallelEnv(cfg, **options)
+    return SVOParallelEnv(cfg, render_mode=render_mode, pad_finished=pad_finished, **options)
+
+
+def aec_env(scenario: str = "bottleneck", n_agents: int | None = 20, max_cycles: int | None = None,
+            render_mode: str | None = None, **options):
+    """The AEC (agent-by-agent) view of `parallel_env`, through PettingZoo's parallel_to_aec conversion."""
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    return parallel_to_aec(parallel_env(scenario, n_agents, max_cycles, render_mode, **options))

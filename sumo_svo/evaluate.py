@@ -11,8 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .conflicts import PassTracker, scenario_conflicts
 from .env import SVOEnv
-from .metrics import AGENT_COLUMNS, EPISODE_COLUMNS, CsvLog, run_metadata
+from .config import ConfigError
+from .metrics import AGENT_COLUMNS, EPISODE_COLUMNS, STEP_COLUMNS, CsvLog, run_metadata
 
 RATE_KEYS = ("success", "arrived", "crash", "collision", "offroad", "offroute", "wrong_lane", "removed_by_sumo")
 
@@ -41,22 +43,30 @@ def run_episode(env: SVOEnv, policy: Callable, seed: int, on_step: Callable | No
     return EpisodeResult(seed, env.episode_summary(), env.agent_results(), time.perf_counter() - start)
 
 
-def episode_row(k: int, res: EpisodeResult, scenario: str, policy: str, svo_setting: str) -> dict:
+def episode_row(k: int, res: EpisodeResult, scenario: str, policy: str, svo_setting: str, neighbour_svo: str = "n/a") -> dict:
     row = {"episode": k, "scenario": scenario, "policy": policy, "seed": res.seed, "n_agents": res.summary["n_agents"],
-           "svo_setting": svo_setting}
+           "svo_setting": svo_setting, "neighbour_svo": neighbour_svo}
     row.update({key: 100.0 * res.summary[key] for key in RATE_KEYS})
-    row.update({"speed": 100.0 * res.summary["speed"], "steps": res.summary["steps"], "wall_s": res.wall_s})
+    row.update({"speed": 100.0 * res.summary["speed"], "steps": res.summary["steps"], "wall_s": res.wall_s,
+                "recog_error": res.summary.get("recog_error", float("nan"))})
     return row
 
 
-def agent_rows(k: int, res: EpisodeResult, env: SVOEnv) -> Iterator[dict]:
+def agent_rows(k: int, res: EpisodeResult, env: SVOEnv, passes: PassTracker | None = None) -> Iterator[dict]:
     a = res.agents
+    names, steps = passes.per_agent(env.route_index) if passes is not None else ([""] * env.n, np.full(env.n, -1))
     for i, vid in enumerate(env.agent_ids):
         row = {"episode": k, "seed": res.seed, "agent": vid, "svo": float(env.svo[i]),
                "route": env.scenario.routes[env.route_index[i]].id, "success": int(a["success"][i]),
                "arrived": int(a["arrived"][i]), "speed": float(a["speed"][i]), "steps": int(a["steps"][i])}
         row.update({f"{k2}_step": int(a[f"{k2}_step"][i]) for k2 in ("collision", "offroad", "offroute", "wrong_lane", "arrived", "removed_by_sumo")})
+        row.update(conflict=names[i], conflict_step=int(steps[i]))
         yield row
+
+
+def source_spec(policy) -> str:
+    """The neighbour-SVO source a policy reads ("n/a" for policies that read no SVO inputs)."""
+    return getattr(getattr(policy, "source", None), "spec", "n/a")
 
 
 def rollout(
@@ -69,28 +79,42 @@ def rollout(
     agents_csv_path: str | None = None,
     progress: bool = True,
     metadata: dict | None = None,
+    steps_csv_path: str | None = None,
 ) -> list[dict]:
-    """Run `episodes` episodes; write one CSV row per episode (and per agent) as each ends. Returns the rows."""
+    """Run `episodes` episodes; write one CSV row per episode (and per agent, and per step of a recognition
+    source) as each ends. Returns the rows."""
     from tqdm import tqdm
 
-    meta = run_metadata(config=env.cfg.to_dict(), seed=seed, policy=policy_name, **(metadata or {}))
+    nsvo = source_spec(policy)
+    meta = run_metadata(config=env.cfg.to_dict(), seed=seed, policy=policy_name, neighbour_svo=nsvo, **(metadata or {}))
     ep_log = CsvLog(csv_path, EPISODE_COLUMNS, meta) if csv_path else None
     ag_log = CsvLog(agents_csv_path, AGENT_COLUMNS, meta) if agents_csv_path else None
+    source = getattr(policy, "source", None)
+    if steps_csv_path and not hasattr(source, "step_rows"):
+        raise ConfigError(f"--steps-csv: the neighbour SVO source {source_spec(policy)!r} estimates nothing; "
+                          "per-step recognition errors need recog:PATH")
+    st_log = CsvLog(steps_csv_path, STEP_COLUMNS, meta) if steps_csv_path else None
     rows = []
+    passes = PassTracker(scenario_conflicts(env.scenario)) if ag_log else None
     bar = tqdm(range(episodes), disable=not progress, desc=f"{env.scenario.name}/{policy_name}", unit="ep")
     try:
         for k in bar:
-            res = run_episode(env, policy, seed + k)
-            row = episode_row(k, res, env.scenario.name, policy_name, env.cfg.svo)
+            res = run_episode(env, policy, seed + k, on_step=passes)
+            if hasattr(source, "episode_metrics"):
+                res.summary.update(source.episode_metrics())
+            row = episode_row(k, res, env.scenario.name, policy_name, env.cfg.svo, nsvo)
             rows.append(row)
             if ep_log:
                 ep_log.write(row)
             if ag_log:
-                for r in agent_rows(k, res, env):
+                for r in agent_rows(k, res, env, passes):
                     ag_log.write(r)
+            if st_log:
+                for r in source.step_rows():
+                    st_log.write({"episode": k, "seed": res.seed, "n_agents": env.n, **r})
             bar.set_postfix(success=f"{np.mean([r['success'] for r in rows]):.1f}%", crash=f"{np.mean([r['crash'] for r in rows]):.1f}%")
     finally:
-        for log in (ep_log, ag_log):
+        for log in (ep_log, ag_log, st_log):
             if log:
                 log.close()
     return rows

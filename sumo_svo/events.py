@@ -92,9 +92,22 @@ def classify(
     cfg: EventConfig,
     sumo_pairs: np.ndarray | None = None,
 ) -> Outcome:
-    """Classify every active agent's state after a step. poses (N, 4) centre [x, y, heading, speed]."""
+    """Classify every active agent's state after a step. poses (N, 4) centre [x, y, heading, speed].
+    Only the active rows are computed (finished agents cost nothing); the others are False / 0."""
+    n_all = len(poses)
+    hit_all = collisions(poses, active, background, vehicle, sumo_pairs)
+    rows = np.flatnonzero(active)
+    full = [np.zeros(n_all, dtype=bool) for _ in range(5)] + [np.zeros(n_all), np.zeros(n_all)]
+    if len(rows):
+        parts = _classify_rows(scenario, poses[rows], route_index[rows], hit_all[rows], vehicle, cfg)
+        for arr, part in zip(full, parts):
+            arr[rows] = part
+    return Outcome(*full)
+
+
+def _classify_rows(scenario: Scenario, poses: np.ndarray, route_index: np.ndarray, hit: np.ndarray,
+                   vehicle: VehicleConfig, cfg: EventConfig) -> tuple[np.ndarray, ...]:
     xy, heading = poses[:, :2], poses[:, 2]
-    hit = collisions(poses, active, background, vehicle, sumo_pairs)
 
     probe = geometry.box_edge_points(xy, heading, vehicle.length * cfg.offroad_box_scale, vehicle.width * cfg.offroad_box_scale)
     offroad = ~scenario.drivable.lookup(probe).all(axis=1)
@@ -110,7 +123,4 @@ def classify(
 
     crash = hit | offroad | offroute | wrong_lane
     arrived = (progress >= goal[route_index] - cfg.arrive_distance) & ~crash
-    off = ~active
-    for arr in (hit, offroad, offroute, wrong_lane, arrived):
-        arr[off] = False
-    return Outcome(hit, offroad, offroute, wrong_lane, arrived, progress, lateral)
+    return hit, offroad, offroute, wrong_lane, arrived, progress, lateral

@@ -26,6 +26,8 @@ The recognition policy uses the same tensor without the svo column (`recognition
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 from gymnasium import spaces
 
@@ -38,6 +40,8 @@ STATIC_FEATURES = ("x", "y", "heading", "lane_width", "element_index", "point_in
 SVO_COLUMN = VEHICLE_FEATURES.index("svo")
 EGO, AGENT, BACKGROUND = 0, 1, 2
 LANE_WIDTH_SCALE = 5.0
+COORD_CLIP = 2.0
+"""Normalised coordinates (metres / perception range) and speeds are clipped to +-COORD_CLIP."""
 
 
 def observation_space(cfg: ObservationConfig) -> spaces.Dict:
@@ -46,14 +50,14 @@ def observation_space(cfg: ObservationConfig) -> spaces.Dict:
     S = cfg.max_map_elements + cfg.max_route_elements
     return spaces.Dict(
         {
-            "vehicles": spaces.Box(-2.0, 2.0, (V, H, len(VEHICLE_FEATURES)), np.float32),
+            "vehicles": spaces.Box(-COORD_CLIP, COORD_CLIP, (V, H, len(VEHICLE_FEATURES)), np.float32),
             "vehicles_mask": spaces.MultiBinary((V, H)),
             "vehicle_type": spaces.Box(0, 2, (V,), np.int8),
-            "static": spaces.Box(-2.0, 2.0, (S, P, len(STATIC_FEATURES)), np.float32),
+            "static": spaces.Box(-COORD_CLIP, COORD_CLIP, (S, P, len(STATIC_FEATURES)), np.float32),
             "static_mask": spaces.MultiBinary((S, P)),
             "static_type": spaces.Box(0, 2, (S,), np.int8),
             "static_id": spaces.Box(-1, np.iinfo(np.int32).max, (S,), np.int32),
-            "static_pose": spaces.Box(-2.0, 2.0, (S, 4), np.float32),
+            "static_pose": spaces.Box(-COORD_CLIP, COORD_CLIP, (S, 4), np.float32),
         }
     )
 
@@ -187,7 +191,7 @@ class FeatureBuilder:
         pts = points[safe]  # (N, K, P, 4)
         mask = valid[safe] & (idx >= 0)[..., None]
         feat = np.empty(pts.shape[:3] + (6,), dtype=np.float32)
-        feat[..., 0:2] = geometry.to_frame_scaled(pts[..., :2], ego[:, :2], ego[:, 2], R, 2.0)
+        feat[..., 0:2] = geometry.to_frame_scaled(pts[..., :2], ego[:, :2], ego[:, 2], R, COORD_CLIP)
         feat[..., 2] = geometry.angle_difference(pts[..., 2], ego[:, None, None, 2].astype(np.float32)) * np.float32(1 / np.pi)
         feat[..., 3] = pts[..., 3] * np.float32(1 / LANE_WIDTH_SCALE)
         feat[..., 4] = (np.arange(K, dtype=np.float32) / max(K - 1, 1))[None, :, None]
@@ -197,37 +201,71 @@ class FeatureBuilder:
 
     def build(self, history: VehicleHistory, active: np.ndarray, svo: np.ndarray, route_index: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
         """Observations of all N agents (rows of inactive agents are zero) and the agent index of each
-        vehicle element (N, V) int64 (-1 for background vehicles and empty slots)."""
+        vehicle element (N, V) int64 (-1 for background vehicles and empty slots). Only the active rows
+        are computed: finished agents cost nothing but their zero rows."""
+        cfg = self.cfg
+        N, H, V = history.n_agents, cfg.history, cfg.max_vehicles
+        S, P = cfg.max_map_elements + cfg.max_route_elements, cfg.points_per_element
+        rows = np.flatnonzero(active)
+        eager = {
+            "vehicles": np.zeros((N, V, H, 7), dtype=np.float32),
+            "vehicles_mask": np.zeros((N, V, H), dtype=bool),
+            "vehicle_type": np.full((N, V), EGO, dtype=np.int8),
+            "static_type": np.zeros((N, S), dtype=np.int8),
+            "static_id": np.full((N, S), -1, dtype=np.int32),
+            "static_pose": np.zeros((N, S, 4), dtype=np.float32),
+        }
+        neighbour_index = np.full((N, V), -1, dtype=np.int64)
+        if len(rows):
+            part, nbr = self._build_rows(history, rows, active, svo, route_index[rows])
+            for k, v in part.items():
+                eager[k][rows] = v
+            neighbour_index[rows] = nbr
+        ego = history.poses[rows, -1]
+        idx = eager["static_id"][rows].astype(np.int64)
+
+        def static_points() -> dict[str, np.ndarray]:
+            static = np.zeros((N, S, P, 6), dtype=np.float32)
+            static_mask = np.zeros((N, S, P), dtype=bool)
+            if len(rows):
+                static[rows], static_mask[rows] = self._static_features(ego, idx, self._all_points, self._all_valid)
+            return {"static": static, "static_mask": static_mask}
+
+        return Observation(eager, static_points), neighbour_index
+
+    def _build_rows(self, history: VehicleHistory, rows: np.ndarray, active: np.ndarray, svo: np.ndarray,
+                    route_index: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """The observations of the agents `rows` (n,), all active."""
         cfg = self.cfg
         N, H, V = history.n_agents, cfg.history, cfg.max_vehicles
         R = cfg.perception_range
-        ego = history.poses[:N, -1]  # (N, 4)
+        n = len(rows)
+        ego = history.poses[rows, -1]  # (n, 4)
         used = history.used
         present = history.valid[:used, -1].copy()
         present[:N] &= active
 
         # Vehicle elements: the ego, then the nearest present vehicles within range.
         cur = history.poses[:used, -1, :2]
-        d = np.linalg.norm(cur[None, :, :] - ego[:, None, :2], axis=-1)  # (N, used)
+        d = np.linalg.norm(cur[None, :, :] - ego[:, None, :2], axis=-1)  # (n, used)
         d = np.where(present[None, :] & (d <= R), d, np.inf)
-        d[np.arange(N), np.arange(N)] = np.inf
+        d[np.arange(n), rows] = np.inf
         k = min(V - 1, used)
         order = np.argsort(d, axis=1, kind="stable")[:, :k]
         found = np.take_along_axis(d, order, axis=1) < np.inf
-        slots = np.full((N, V), -1, dtype=np.int64)
-        slots[:, 0] = np.arange(N)
+        slots = np.full((n, V), -1, dtype=np.int64)
+        slots[:, 0] = rows
         slots[:, 1 : 1 + k] = np.where(found, order, -1)
-        slots[~active] = -1
         safe = np.maximum(slots, 0)
-        hist = history.poses[safe]  # (N, V, H, 4)
+        hist = history.poses[safe]  # (n, V, H, 4)
         mask = history.valid[safe] & (slots >= 0)[..., None]
         is_agent = safe < N
         svo_full = np.zeros(used)
         svo_full[:N] = svo
-        vehicles = np.empty((N, V, H, 7), dtype=np.float32)
-        vehicles[..., 0:2] = geometry.to_frame_scaled(hist[..., :2], ego[:, :2], ego[:, 2], R, 2.0)
+        vehicles = np.empty((n, V, H, 7), dtype=np.float32)
+        vehicles[..., 0:2] = geometry.to_frame_scaled(hist[..., :2], ego[:, :2], ego[:, 2], R, COORD_CLIP)
         vehicles[..., 2] = geometry.angle_difference(hist[..., 2], ego[:, None, None, 2]) / np.pi
-        vehicles[..., 3] = np.minimum(hist[..., 3] / self.vehicle.max_speed, 2.0)
+        vehicles[..., 3] = np.minimum(hist[..., 3] / self.vehicle.max_speed, COORD_CLIP)
         vehicles[..., 4] = np.where(is_agent, svo_full[safe], 0.0)[..., None]
         vehicles[..., 5] = (np.arange(V) / max(V - 1, 1))[None, :, None]
         vehicles[..., 6] = (np.arange(H) / max(H - 1, 1))[None, None, :]
@@ -241,33 +279,51 @@ class FeatureBuilder:
         map_idx = self._nearest_static(ego[:, :2], self._map_far, self._grid.candidates(ego[:, :2]), cfg.max_map_elements)
         route_idx = self._nearest_static(ego[:, :2], self._route_far, self._route_candidates[route_index], cfg.max_route_elements)
         idx = np.concatenate([map_idx, np.where(route_idx >= 0, route_idx + len(self.map_points), -1)], axis=1)
-        static, static_mask = self._static_features(ego, idx, self._all_points, self._all_valid)
         static_type = np.where(idx >= 0, self._all_kind[np.maximum(idx, 0)], 0).astype(np.int8)
-        frames = self._frames[np.maximum(idx, 0)]  # (N, S, 3)
+        frames = self._frames[np.maximum(idx, 0)]  # (n, S, 3)
         static_pose = np.empty(idx.shape + (4,), dtype=np.float32)
-        static_pose[..., :2] = geometry.to_frame_scaled(frames[..., :2], ego[:, :2], ego[:, 2], R, 2.0)
+        static_pose[..., :2] = geometry.to_frame_scaled(frames[..., :2], ego[:, :2], ego[:, 2], R, COORD_CLIP)
         rel = geometry.angle_difference(frames[..., 2], ego[:, None, 2])
         static_pose[..., 2] = np.cos(rel)
         static_pose[..., 3] = np.sin(rel)
         static_pose *= (idx >= 0)[..., None]
-        off = ~active
-        vehicles[off] = 0.0
-        mask[off] = False
-        static[off] = 0.0
-        static_mask[off] = False
-        static_type[off] = 0
-        static_pose[off] = 0.0
         obs = {
             "vehicles": vehicles,
             "vehicles_mask": mask,
             "vehicle_type": vtype,
-            "static": static,
-            "static_mask": static_mask,
             "static_type": static_type,
-            "static_id": np.where(active[:, None], idx, -1).astype(np.int32),
+            "static_id": idx.astype(np.int32),
             "static_pose": static_pose,
         }
         return obs, neighbour_index
+
+
+class Observation(Mapping):
+    """The batched observation: a read-only mapping of the keys of `observation_space`. The per-point
+    static features ("static", "static_mask": 46 x 10 points per agent) are computed on first access
+    only: the trainers and the replay memory rebuild them from "static_id" and "static_pose", so most
+    steps never pay for them; everything that reads them (the PettingZoo view, tests) gets them exactly."""
+
+    LAZY = ("static", "static_mask")
+
+    def __init__(self, eager: dict[str, np.ndarray], lazy):
+        self._data = eager
+        self._lazy = lazy
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        if key in self.LAZY and key not in self._data:
+            self._data.update(self._lazy())
+        return self._data[key]
+
+    def __iter__(self):
+        return iter(("vehicles", "vehicles_mask", "vehicle_type", "static", "static_mask", "static_type", "static_id",
+                     "static_pose"))
+
+    def __len__(self) -> int:
+        return 8
+
+    def __repr__(self) -> str:
+        return f"Observation({', '.join(f'{k}: {self[k].shape}' for k in self)})"
 
 
 def _far_points(points: np.ndarray, valid: np.ndarray) -> np.ndarray:

@@ -16,28 +16,41 @@ import sys
 from pathlib import Path
 
 from . import __version__
+from .errors import WriteFailedError
 
 EPISODE_COLUMNS = [
-    "episode", "scenario", "policy", "seed", "n_agents", "svo_setting",
+    "episode", "scenario", "policy", "seed", "n_agents", "svo_setting", "neighbour_svo",
     "success", "arrived", "crash", "collision", "offroad", "offroute", "wrong_lane", "removed_by_sumo",
-    "speed", "steps", "wall_s",
+    "speed", "steps", "recog_error", "wall_s",
 ]
-"""Rollout/eval rows. Rates are percentages of the episode's agents; speed is the mean normalised speed (%)."""
+"""Rollout/eval rows. Rates are percentages of the episode's agents; speed is the mean normalised speed (%);
+`neighbour_svo` the SVO source of the neighbour slots (svo_sources.py; "n/a" for scripted policies);
+`recog_error` the episode's recognition error (mean over steps of the mean |phi_hat - phi| over the valid
+(agent, neighbour) pairs of the step), empty unless the source estimates SVOs (recog:PATH)."""
+
+STEP_COLUMNS = ["episode", "seed", "n_agents", "step", "recog_error", "pairs"]
+"""One row per episode and decision step of a recognition source: the step's mean |phi_hat - phi| over its
+`pairs` valid (agent, neighbour) pairs (the data of the error-vs-time curves)."""
 
 AGENT_COLUMNS = [
     "episode", "seed", "agent", "svo", "route", "success", "arrived",
     "collision_step", "offroad_step", "offroute_step", "wrong_lane_step", "arrived_step", "removed_by_sumo_step",
-    "speed", "steps",
+    "speed", "steps", "conflict", "conflict_step",
 ]
-"""One row per agent and episode; *_step is the decision step of the event, -1 when it did not happen."""
+"""One row per agent and episode; *_step is the decision step of the event, -1 when it did not happen;
+`conflict` the conflict point the agent's route contests (conflicts.py; empty if none), `conflict_step`
+the step it passed it."""
 
 
-class MetricsWriteError(OSError):
-    """A metrics row could not be written (disk full, read-only, ...)."""
+class MetricsWriteError(WriteFailedError):
+    """A metrics row could not be written (disk full, read-only, ...), or a file cannot be appended to."""
 
-    def __init__(self, message: str, path: Path):
-        super().__init__(f"{message}: {path}")
-        self.path = path
+    def __init__(self, message: str, path: Path, needed_bytes: int | None = None, cause: BaseException | None = None):
+        if cause is not None:
+            super().__init__(path, needed_bytes, cause)
+        else:
+            OSError.__init__(self, f"{message}: {path}")
+            self.path, self.needed_bytes = path, needed_bytes
 
 
 def git_commit() -> str:
@@ -63,6 +76,7 @@ class CsvLog:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if resume and self.path.exists() and self.path.stat().st_size > 0:
             self.dropped_partial = self._drop_partial_line()
+            self._migrate_header()
             self._fh = open(self.path, "a", newline="", encoding="utf-8")
         else:
             self.dropped_partial = False
@@ -82,18 +96,67 @@ class CsvLog:
         print(f"[sumo-svo] {self.path}: dropped a half-written last line", file=sys.stderr)
         return True
 
+    def _migrate_header(self) -> None:
+        """A file written before columns were added: rewrite it (atomically) under today's header, the new
+        columns empty in the old rows. Columns that no longer exist are refused rather than dropped."""
+        with open(self.path, newline="", encoding="utf-8") as fh:
+            lines = fh.readlines()
+        comments = [ln for ln in lines if ln.startswith("#")]
+        body = [ln for ln in lines if not ln.startswith("#")]
+        if not body:
+            return
+        header = next(csv.reader([body[0]]))
+        if header == self.columns:
+            return
+        gone = [c for c in header if c not in self.columns]
+        if gone:
+            raise MetricsWriteError(f"cannot append: the file has columns {gone} that this version does not write "
+                                    "(move the file away or resume with the version that wrote it)", self.path)
+        out = io.StringIO()
+        writer = csv.writer(out)
+        writer.writerow(self.columns)
+        for row in csv.DictReader(body):
+            writer.writerow([row.get(c, "") for c in self.columns])
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp.write_text("".join(comments) + out.getvalue(), encoding="utf-8")
+        os.replace(tmp, self.path)
+        print(f"[sumo-svo] {self.path}: added columns {[c for c in self.columns if c not in header]}", file=sys.stderr)
+
     def _write_line(self, values: list) -> None:
+        """One write per row; a row that fails half-way is cut off again, so the file always ends with a
+        complete row (a reader never takes a torn row for data)."""
         buf = io.StringIO()
         csv.writer(buf).writerow(values)
+        data = buf.getvalue()
+        start = None
         try:
-            self._fh.write(buf.getvalue())
+            self._fh.flush()
+            start = self._fh.tell()
+            self._fh.write(data)
             self._fh.flush()
             os.fsync(self._fh.fileno())
         except OSError as exc:
-            raise MetricsWriteError(f"cannot write metrics ({exc.strerror or exc})", self.path) from exc
+            self._cut_back(start)
+            raise MetricsWriteError("", self.path, len(data.encode()), exc) from None
+
+    def _cut_back(self, size: int | None) -> None:
+        try:
+            self._fh.close()
+        except OSError:
+            pass  # the buffered part of the failed row could not be flushed either: dropped
+        self._closed = True
+        if size is None:
+            return
+        try:
+            with open(self.path, "rb+") as fh:
+                fh.truncate(size)
+        except OSError:
+            pass
 
     def write(self, row: dict) -> None:
         """Write one row; missing columns are an error, floats are rounded to 6 significant digits."""
+        if self._closed:
+            raise MetricsWriteError("cannot write: the file was closed after a failed write", self.path)
         missing = [c for c in self.columns if c not in row]
         if missing:
             raise KeyError(f"metrics row lacks columns {missing}")
@@ -111,7 +174,7 @@ class CsvLog:
             try:
                 self._fh.close()
             except OSError as exc:
-                raise MetricsWriteError(f"cannot close metrics file ({exc})", self.path) from exc
+                raise MetricsWriteError("", self.path, None, exc) from None
 
     def __enter__(self) -> "CsvLog":
         return self

@@ -67,6 +67,31 @@ def draw_frame(ax, scenario, rec: dict, t: int, cfg) -> None:
             ax.add_patch(Polygon(box, closed=True, facecolor="0.45", edgecolor="black", lw=0.5, zorder=3))
 
 
+def render_state(env: SVOEnv, width_px: int = 960) -> np.ndarray:
+    """The environment as it is now, drawn top-down: (H, W, 3) uint8 (agents coloured by SVO, their
+    trajectories over the history window, background vehicles grey)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # off-screen, whatever pyplot's backend
+    from matplotlib.figure import Figure
+
+    sc = env.scenario
+    xmin, ymin, xmax, ymax = sc.bounds
+    aspect = (ymax - ymin + 8) / (xmax - xmin + 8)
+    fig = Figure(figsize=(width_px / 100, max(1.5, width_px / 100 * aspect)), dpi=100)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0, 0, 1, 1))
+    draw_map(ax, sc)
+    if env.n:
+        rec = {"poses": env.dynamics.poses[None], "active": env.active[None], "background": [env.background_poses],
+               "svo": env.svo}
+        draw_frame(ax, sc, rec, 0, env.cfg.vehicle)
+    ax.set_xlim(xmin - 4, xmax + 4)
+    ax.set_ylim(ymin - 4, ymax + 4)
+    ax.set_aspect("equal")
+    ax.axis("off")
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
 def render_episode(env: SVOEnv, policy, seed: int, out: str | Path, fps: int = 8, title: str | None = None) -> dict:
     """Write a GIF (out ends with .gif) or a PNG of the final frame with all trajectories. Returns the episode summary."""
     import matplotlib

@@ -46,6 +46,42 @@ class SumoBusyError(SumoError):
     """A second simulation was requested in a process whose libsumo is already in use."""
 
 
+class TraciConnection:
+    """traci behind libsumo's module interface (vehicle, simulation, simulationStep, constants, the
+    exception types), on a connection of its own label, so several can run in one process."""
+
+    _count = 0
+
+    def __init__(self):
+        import traci
+
+        TraciConnection._count += 1
+        self.label = f"sumo_svo_{os.getpid()}_{TraciConnection._count}"
+        self._traci = traci
+        self.TraCIException, self.FatalTraCIError, self.constants = traci.TraCIException, traci.FatalTraCIError, traci.constants
+        self.conn = None
+
+    def start(self, args: list[str]) -> None:
+        # traci.start() polls the new SUMO once a second; connecting ourselves at 20 ms saves ~1 s per episode.
+        import contextlib
+        import io
+        import subprocess
+
+        port = self._traci.getFreeSocketPort()
+        proc = subprocess.Popen(args + ["--remote-port", str(port)], stdout=subprocess.DEVNULL)
+        with contextlib.redirect_stdout(io.StringIO()):  # traci prints every retry
+            self.conn = self._traci.connect(port, numRetries=1000, proc=proc, waitBetweenRetries=0.02, label=self.label)
+        self.vehicle, self.simulation = self.conn.vehicle, self.conn.simulation
+
+    def simulationStep(self) -> None:
+        self.conn.simulationStep()
+
+    def close(self) -> None:
+        if self.conn is not None:
+            self.conn.close()
+            self.conn = None
+
+
 def is_missing(xy: tuple[float, float] | np.ndarray) -> bool:
     """True for libsumo's "no position" sentinel (vehicle pending, teleporting or off the network)."""
     x, y = float(xy[0]), float(xy[1])
@@ -143,33 +179,47 @@ class SumoBridge:
         lines.append("</routes>")
         self.routes_file.write_text("\n".join(lines) + "\n")
 
+    @staticmethod
+    def libsumo_busy(me: "SumoBridge | None" = None) -> bool:
+        holder = _owner() if _owner is not None else None
+        return holder is not None and holder is not me and holder._running
+
     def _acquire(self) -> None:
         global _owner
-        holder = _owner() if _owner is not None else None
-        if holder is not None and holder is not self and holder._running:
+        if self.libsumo_busy(self):
             raise SumoBusyError(
                 "libsumo already runs a simulation in this process (another environment is open). libsumo holds "
                 "one simulation per process and a second start would silently reset the first: close() the other "
-                "environment first, or run each environment in its own process (e.g. multiprocessing or Ray)."
+                "environment first, run each environment in its own process (e.g. multiprocessing or Ray), or use "
+                "sumo_backend='auto' / 'traci' (a SUMO subprocess over traci, slower)."
             )
         _owner = weakref.ref(self)
 
+    @property
+    def backend(self) -> str:
+        """"libsumo" or "traci": decided at the first start and kept for the bridge's life."""
+        if getattr(self, "_backend", None) is None:
+            wanted = self.cfg.sumo_backend
+            if self.cfg.gui or wanted == "traci" or (wanted == "auto" and self.libsumo_busy(self)):
+                self._backend = "traci"
+            else:
+                self._backend = "libsumo"
+        return self._backend
+
     def start(self, seed: int) -> None:
         """(Re)start the simulation for a new episode with SUMO seed `seed`."""
-        if self.cfg.gui:
-            import traci as api
-
-            binary = "sumo-gui"
-        else:
+        binary = "sumo-gui" if self.cfg.gui else "sumo"
+        if self.backend == "libsumo":
             import libsumo as api
 
-            binary = "sumo"
-        self._acquire()
+            self._acquire()
+        else:
+            api = self.api if isinstance(self.api, TraciConnection) else TraciConnection()
         args = sumo_command(self.scenario, self.cfg, seed, self.routes_file, binary)
         if self._running:
             self.close_simulation()
         self.api = api
-        extra = [] if binary == "sumo" else ["--start", "--quit-on-end"]
+        extra = ["--start", "--quit-on-end"] if self.cfg.gui else []
         error, text = _run_capturing_stderr(lambda: api.start(args + extra))
         if error is not None:
             self.api = None
@@ -179,6 +229,7 @@ class SumoBridge:
 
     def close_simulation(self) -> None:
         if self._running and self.api is not None:
+            # (a traci connection object is kept for the next start; it reconnects under the same label)
             try:
                 self.api.close()
             except Exception:

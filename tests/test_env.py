@@ -62,8 +62,7 @@ def test_parallel_env_agents_leave_when_done_and_ids_are_not_reused():
                     assert infos[a]["reason"] is not None
                     seen_done.add(a)
             assert not (seen_done & set(env.agents))
-        with pytest.raises(EnvFinishedError):
-            env.step({})
+        assert env.step({}) == ({}, {}, {}, {}, {})  # after the end: empty, as PettingZoo's own envs
     finally:
         env.close()
         env.close()  # twice is fine
@@ -159,15 +158,19 @@ def test_reset_after_close_starts_again(make_env):
     assert env.step(np.zeros((3, 2))).active.all()
 
 
-def test_stepping_a_finished_episode_is_an_error(make_env):
+def test_stepping_before_reset_is_an_error_and_after_the_end_a_no_op(make_env):
     env = make_env(scenario="bottleneck", n_agents=3, horizon=2)
-    with pytest.raises(EnvFinishedError):
+    with pytest.raises(EnvFinishedError, match="reset"):
         env.step(np.zeros((3, 2)))
     env.reset(seed=0)
     env.step(np.zeros((3, 2)))
     res = env.step(np.zeros((3, 2)))
     assert res.truncated.all() and env.done
-    with pytest.raises(EnvFinishedError, match="reset"):
+    t = env.t
+    after = env.step(np.zeros((3, 2)))
+    assert not after.active.any() and not after.terminated.any() and env.t == t  # nothing moves
+    env.close()
+    with pytest.raises(EnvFinishedError, match="closed"):
         env.step(np.zeros((3, 2)))
 
 
@@ -178,17 +181,32 @@ def test_unknown_scenario_and_too_many_agents():
         SVOEnv(EnvConfig(scenario="bottleneck", n_agents=45))
 
 
-def test_a_second_open_environment_fails_loudly(make_env):
+def test_a_second_open_environment_fails_loudly_when_libsumo_is_required(make_env):
     first = make_env(scenario="bottleneck", n_agents=4)
     first.reset(seed=0)
     first.step(np.zeros((4, 2)))
-    second = make_env(scenario="merge", n_agents=4)
+    second = make_env(scenario="merge", n_agents=4, sumo_backend="libsumo")
     with pytest.raises(SumoBusyError, match="one simulation per process"):
         second.reset(seed=0)
     res = first.step(np.zeros((4, 2)))  # the first simulation was not reset behind its back
     assert res.active.all() and first.t == 2
     first.close()
     second.reset(seed=0)  # once the first is closed, the second may start
+
+
+def test_a_second_environment_runs_over_traci_and_matches_libsumo(make_env):
+    first = make_env(scenario="bottleneck", n_agents=6, horizon=15)
+    second = make_env(scenario="bottleneck", n_agents=6, horizon=15)  # sumo_backend="auto"
+    first.reset(seed=5)
+    second.reset(seed=5)
+    assert first.bridge.backend == "libsumo" and second.bridge.backend == "traci"
+    rng = np.random.default_rng(0)
+    while not first.done:
+        a = rng.uniform(-1, 1, (6, 2)) * [1.0, 0.2]
+        r1, r2 = first.step(a), second.step(a)  # interleaved: neither resets the other
+        assert np.array_equal(r1.reward, r2.reward) and np.array_equal(r1.terminated, r2.terminated)
+        assert all(np.array_equal(r1.obs[k], r2.obs[k]) for k in r1.obs)
+    assert second.done and first.episode_summary() == second.episode_summary()
 
 
 def test_agent_removed_behind_our_back_terminates_with_a_reason(make_env):  # R3

@@ -5,7 +5,7 @@ import pytest
 from sumo_svo.config import EnvConfig, ModelConfig, SACConfig, TrainConfig
 from sumo_svo.evaluate import run_episode
 from sumo_svo.policies import RandomPolicy
-from sumo_svo.rl.trainer import LearnedPolicy, Trainer
+from sumo_svo.rl.trainer import Trainer
 from tests.conftest import write_straight_scenario
 
 pytestmark = pytest.mark.sumo  # about 45 s on 2 cores
@@ -18,7 +18,9 @@ def test_sac_learns_to_stay_on_a_straight_road(tmp_path):
     toml = folder / "scenario.toml"
     text = toml.read_text()
     for lane in ("road_0", "road_2"):  # spawn on the middle lane only
-        text = text.replace(f'[[spawn]]\nlane = "{lane}"\nstart = 5.0\nend = 25.0\nspacing = 10.0\n', "")
+        zone = f'[[spawn]]\nlane = "{lane}"\nstart = 5.0\nend = 25.0\nspacing = 10.0\n'
+        assert zone in text, f"the straight-road fixture changed: no spawn zone of {lane} to remove"
+        text = text.replace(zone, "")
     toml.write_text(text)
     cfg = TrainConfig(
         env=EnvConfig(scenario=str(folder), n_agents=1, horizon=32),

@@ -48,3 +48,15 @@ def test_commas_and_non_ascii_are_quoted(tmp_path):  # M5
     with CsvLog(path, COLS, {}) as log:
         log.write({"episode": 0, "scenario": "Kreuzung, Köln \"Ost\"", "success": 1.0})
     assert read_rows(path)[0]["scenario"] == 'Kreuzung, Köln "Ost"'
+
+
+def test_resume_under_a_wider_header_migrates_the_old_rows(tmp_path):
+    path = tmp_path / "m.csv"
+    with CsvLog(path, ["a", "b"], {"v": 1}) as log:
+        log.write({"a": 1, "b": 2})
+    with CsvLog(path, ["a", "x", "b"], {"v": 1}, resume=True) as log:  # a column added since
+        log.write({"a": 3, "x": "new", "b": 4})
+    assert read_rows(path) == [{"a": "1", "x": "", "b": "2"}, {"a": "3", "x": "new", "b": "4"}]
+    assert read_metadata(path) == {"v": 1}
+    with pytest.raises(MetricsWriteError, match=r"columns \['x'\] that this version does not write"):
+        CsvLog(path, ["a", "b"], {"v": 1}, resume=True)

@@ -3,6 +3,8 @@ import math
 import numpy as np
 import pytest
 
+from tests.conftest import write_straight_scenario
+
 from sumo_svo.config import RewardConfig, VehicleConfig
 from sumo_svo.events import Outcome
 from sumo_svo.reward import individual_reward, neighbour_mask, svo_mix
@@ -109,12 +111,13 @@ def test_include_self_averages_over_the_agent_and_its_neighbours():
     assert lone[0] == pytest.approx(0.05)  # never empty: the fallback is not used
 
 
-def test_neighbour_distance_comes_from_the_scenario_unless_set(scenario_copy):
+def test_neighbour_distance_comes_from_the_scenario_unless_set(scenario_copy, tmp_path):
     from sumo_svo.cli import build_parser, train_config
     from sumo_svo.config import DEFAULT_NEIGHBOUR_DISTANCE, ConfigError, EnvConfig, TrainConfig, apply_overrides
 
     assert EnvConfig(scenario="bottleneck").validate().reward.neighbour_distance == 15.0  # networks/bottleneck/scenario.toml
-    assert EnvConfig(scenario="merge").validate().reward.neighbour_distance == DEFAULT_NEIGHBOUR_DISTANCE
+    assert EnvConfig(scenario="merge").validate().reward.neighbour_distance == 15.0  # networks/merge/scenario.toml
+    assert EnvConfig(scenario=str(write_straight_scenario(tmp_path / "plain"))).validate().reward.neighbour_distance == DEFAULT_NEIGHBOUR_DISTANCE
     # an explicit value wins over the scenario's, and is stored as a float (the config hash must not see 15 vs 15.0)
     cfg = apply_overrides(TrainConfig(), ["env.reward.neighbour_distance=50"]).validate()
     assert cfg.env.reward.neighbour_distance == 50.0 and isinstance(cfg.env.reward.neighbour_distance, float)

@@ -18,15 +18,38 @@ def filled(make_env):
     return env, buf
 
 
-def test_buffer_rows_are_compact_and_rebuild_the_observation(filled):
-    env, buf = filled
+def test_buffer_rows_are_compact_and_rebuild_the_observation(make_env):
+    from sumo_svo.methods import svo_inputs
+
+    env = make_env(scenario="bottleneck", n_agents=10, horizon=30)
+    buf = ReplayBuffer(4000, env.cfg.observation, "truesvo")
     assert buf.bytes_per_row < 3200  # ~3 KB per agent-transition: 10^6 of them fit in ~3 GB
+    obs, _ = env.reset(seed=2)
+    rows = buf.start_episode(obs)
+    history = [(rows.copy(), {k: v.copy() for k, v in obs.items()}, None)]
+    rng = np.random.default_rng(0)
+    while not env.done:
+        res = env.step(rng.uniform(-1, 1, (env.n, 2)) * [1.0, 0.2])
+        before = rows.copy()
+        buf.add_step(rows, np.zeros((env.n, 2)), res)
+        history.append((rows.copy(), {k: v.copy() for k, v in res.obs.items()}, (before, res)))
     assert len(buf) == buf.transitions > 0
-    batch = buf.sample(64, np.random.default_rng(0), torch.device("cpu"))
-    nxt = buf.next_row[np.flatnonzero(buf.has_next)]
-    assert (nxt >= 0).all()
-    assert batch["obs"]["vehicles"].shape == (64,) + env.observation_space["vehicles"].shape
-    assert set(batch["terminal"].unique().tolist()) <= {0.0, 1.0}
+    for _, step_obs, made in history[1:]:
+        before, res = made
+        for i in np.flatnonzero(res.active):
+            row, nxt = before[i], buf.next_row[before[i]]
+            # The stored next row is this agent's observation after the step, rebuilt exactly (float16 features).
+            assert np.array_equal(buf.obs["vehicles"][nxt], step_obs["vehicles"][i].astype(np.float16))
+            for k in ("vehicles_mask", "vehicle_type", "static_id"):
+                assert np.array_equal(buf.obs[k][nxt], step_obs[k][i].astype(buf.obs[k].dtype))
+            assert buf.terminal[row] == res.terminated[i] and buf.reward[row] == np.float32(res.reward[i])
+            assert buf.terms["own"][row] == np.float32(res.info["reward_terms"]["total"][i])
+    # A sampled batch carries the method's SVO inputs as the environment's observation would give them.
+    row0, obs0, _ = history[0]
+    got = buf._gather(row0[:3], torch.device("cpu"))
+    want = svo_inputs({k: obs0[k][:3] for k in obs0}, "truesvo")
+    assert np.allclose(got["svo_in"].numpy(), want, atol=1e-3)
+    assert set(buf.sample(64, np.random.default_rng(0), torch.device("cpu"))["terminal"].unique().tolist()) <= {0.0, 1.0}
 
 
 def test_buffer_ring_drops_overwritten_transitions(make_env):

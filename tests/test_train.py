@@ -12,7 +12,8 @@ import torch
 from sumo_svo import checkpoint as ckpt
 from sumo_svo.config import ConfigError, EnvConfig, ModelConfig, SACConfig, TrainConfig
 from sumo_svo.metrics import read_rows
-from sumo_svo.rl.trainer import OutputDirLockedError, RunLock, Trainer
+from sumo_svo.errors import OutputDirLockedError
+from sumo_svo.rl.trainer import RunLock, Trainer
 
 pytestmark = pytest.mark.sumo
 TINY_SET = ["model.d_vehicle=12", "model.d_svo=4", "model.point_hidden=8", "model.heads=2", "model.head_hidden=32",
@@ -55,12 +56,29 @@ def test_train_cli_crosses_the_first_update_and_writes_its_outputs(tmp_path):
                "--csv", str(ev), "--set", "horizon=10", "--quiet")
     assert proc.returncode == 0, proc.stderr
     assert len(read_rows(ev)) == 2 and "success" in proc.stdout
+    assert {r["neighbour_svo"] for r in read_rows(ev)} == {"true"}  # the method's training source by default
+    # The value-of-information report: the same episodes for every source, intervals, the yielding table.
+    voi = tmp_path / "voi"
+    proc = cli("voi", "--checkpoint", str(out / "final.pt"), "--scenario", "bottleneck", "--episodes", "2", "--agents", "6",
+               "--sources", "true", "noise", "constant:0.5", "--out", str(voi), "--set", "horizon=40", "--resamples", "200", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert "`noise`" in proc.stdout and "lower SVO passes first" in proc.stdout
+    assert {r["neighbour_svo"] for r in read_rows(voi / "eval-noise.csv")} == {"noise"}
+    assert [r["seed"] for r in read_rows(voi / "eval-true.csv")] == [r["seed"] for r in read_rows(voi / "eval-noise.csv")]
+    assert {r["conflict"] for r in read_rows(voi / "agents-true.csv")} == {"neck"}
+    numbers = json.loads((voi / "voi.json").read_text())
+    assert set(numbers["sources"]) == {"true", "noise", "constant:0.5"} and "success_diff" in numbers["sources"]["noise"]
+    again = cli("voi", "--checkpoint", str(out / "final.pt"), "--scenario", "bottleneck", "--out", str(voi),
+                "--sources", "true", "noise", "--from-csv", "--resamples", "200")
+    assert again.returncode == 0 and again.stdout.count("\n| `") >= 4, again.stderr
+    bad = cli("eval", "--checkpoint", str(out / "final.pt"), "--episodes", "1", "--neighbour-svo", "constant:7")
+    assert bad.returncode == 2 and "X must be a number in [0, 1]" in bad.stderr and "Traceback" not in bad.stderr
 
 
 def test_save_and_load_give_identical_actions(tmp_path):  # K1
     from sumo_svo.env import SVOEnv
     from sumo_svo.rl.batch import to_torch
-    from sumo_svo.rl.trainer import load_policy
+    from sumo_svo.learned import load_policy
 
     t = Trainer(tiny_config(80), tmp_path / "r", progress=False)
     t.run()
@@ -70,9 +88,9 @@ def test_save_and_load_give_identical_actions(tmp_path):  # K1
         a, _ = load_policy(tmp_path / "r" / "final.pt", env=env)
         b, _ = load_policy(tmp_path / "r" / "final.pt", env=env)
         batch = to_torch(obs, "truesvo", torch.device("cpu"))
-        assert np.array_equal(a.act(batch, deterministic=True), b.act(batch, deterministic=True))
+        assert torch.equal(a.act(batch, deterministic=True), b.act(batch, deterministic=True))
         state, _ = ckpt.load(tmp_path / "r" / "final.pt")
-        assert all(torch.equal(state["sac"]["policy"][k], v) for k, v in a.policy.state_dict().items())
+        assert all(torch.equal(state["sac"]["policy"][k], v) for k, v in a.state_dict().items())
     finally:
         env.close()
 
@@ -147,6 +165,6 @@ def test_bad_checkpoint_on_the_command_line(tmp_path):
     assert proc.returncode == 2 and "not found" in proc.stderr
     proc = cli("eval", "--checkpoint", str(bad), "--threads", "-1")
     assert proc.returncode != 0 and "--threads -1: give a count >= 1" in proc.stderr
-    proc = cli("train", "--device", "cuda:3", "--steps", "1", "--out", str(tmp_path / "r"))
-    if not torch.cuda.is_available():
-        assert proc.returncode == 2 and "CUDA" in proc.stderr
+    # No machine has a 100th CUDA device: refused here with or without CUDA ("not available" / "only N devices").
+    proc = cli("train", "--device", "cuda:99", "--steps", "1", "--out", str(tmp_path / "r"))
+    assert proc.returncode == 2 and "CUDA" in proc.stderr and "Traceback" not in proc.stderr

@@ -22,6 +22,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from ..config import ModelConfig
+from ..features import COORD_CLIP, LANE_WIDTH_SCALE, SVO_COLUMN
 
 N_TYPES = 6  # ego, agent, background vehicle, centreline, sideline, route
 VEHICLE_POINT_FEATURES = 6  # x, y, heading, speed, element_index, step_index (the svo goes in separately)
@@ -35,6 +36,27 @@ def mlp(sizes: list[int], last_activation: bool = False) -> nn.Sequential:
         if i < len(sizes) - 2 or last_activation:
             layers.append(nn.ReLU())
     return nn.Sequential(*layers)
+
+
+def register_static_table(module: nn.Module, static_table: dict[str, torch.Tensor]) -> None:
+    """The map's polylines in their own frames as non-persistent buffers of `module` (fixed data, not
+    parameters): table_points (E, P, 4), table_valid (E, P), table_kind (E,), point_index (P,)."""
+    pts = static_table["points"]
+    P = pts.shape[1]
+    module.register_buffer("table_points", pts.float(), persistent=False)
+    module.register_buffer("table_valid", static_table["valid"].bool(), persistent=False)
+    module.register_buffer("table_kind", static_table["kind"].long(), persistent=False)
+    module.register_buffer("point_index", torch.arange(P, dtype=torch.float32) / (P - 1), persistent=False)
+
+
+def local_point_features(table_points: torch.Tensor, point_index: torch.Tensor, perception_range: float) -> torch.Tensor:
+    """(E, P, 6) per-network features of the map's polylines: points in each polyline's own frame,
+    normalised as the observation's (x, y by the range, heading by pi, lane width by LANE_WIDTH_SCALE)."""
+    t = table_points
+    E, P = t.shape[:2]
+    return torch.stack(
+        [t[..., 0] / perception_range, t[..., 1] / perception_range, t[..., 2] / math.pi, t[..., 3] / LANE_WIDTH_SCALE,
+         torch.zeros(E, P, device=t.device), point_index.expand(E, P)], dim=-1)
 
 
 class DeepSet(nn.Module):
@@ -117,22 +139,11 @@ class ObservationEncoder(nn.Module):
             self.attn = FewQueryAttention(d, cfg.heads)
         self.norm = nn.LayerNorm(d)
         self.range = float(perception_range)
-        # The map's polylines in their own frames: fixed data, not parameters.
-        pts = static_table["points"]
-        P = pts.shape[1]
-        self.register_buffer("table_points", pts.float(), persistent=False)
-        self.register_buffer("table_valid", static_table["valid"].bool(), persistent=False)
-        self.register_buffer("table_kind", static_table["kind"].long(), persistent=False)
-        self.register_buffer("point_index", torch.arange(P, dtype=torch.float32) / (P - 1), persistent=False)
+        register_static_table(self, static_table)
 
     # -------------------------------------------------------------- static polylines
     def _local_point_features(self) -> torch.Tensor:
-        """(E, P, 6) per-network features: points in each polyline's own frame."""
-        t = self.table_points
-        E, P = t.shape[:2]
-        return torch.stack(
-            [t[..., 0] / self.range, t[..., 1] / self.range, t[..., 2] / math.pi, t[..., 3] / 5.0,
-             torch.zeros(E, P, device=t.device), self.point_index.expand(E, P)], dim=-1)
+        return local_point_features(self.table_points, self.point_index, self.range)
 
     def ego_frame_static(self, static_id: torch.Tensor, static_pose: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Rebuild the observation's (B, S, P, 6) static point features and mask from ids and poses."""
@@ -141,12 +152,12 @@ class ObservationEncoder(nn.Module):
         valid = self.table_valid[ids] & (static_id >= 0).unsqueeze(-1)
         c, s = static_pose[..., 2:3], static_pose[..., 3:4]
         lx, ly = pts[..., 0] / self.range, pts[..., 1] / self.range
-        x = (static_pose[..., 0:1] + c * lx - s * ly).clamp(-2.0, 2.0)
-        y = (static_pose[..., 1:2] + s * lx + c * ly).clamp(-2.0, 2.0)
+        x = (static_pose[..., 0:1] + c * lx - s * ly).clamp(-COORD_CLIP, COORD_CLIP)
+        y = (static_pose[..., 1:2] + s * lx + c * ly).clamp(-COORD_CLIP, COORD_CLIP)
         heading = torch.remainder(pts[..., 2] + torch.atan2(s, c) + math.pi, 2 * math.pi) - math.pi
         S = static_id.shape[1]
         element_index = (torch.arange(S, device=pts.device, dtype=pts.dtype) / max(S - 1, 1)).view(1, S, 1)
-        feats = torch.stack([x, y, heading / math.pi, pts[..., 3] / 5.0, element_index.expand_as(x),
+        feats = torch.stack([x, y, heading / math.pi, pts[..., 3] / LANE_WIDTH_SCALE, element_index.expand_as(x),
                              self.point_index.expand_as(x)], dim=-1)
         return feats * valid.unsqueeze(-1), valid
 
@@ -161,7 +172,7 @@ class ObservationEncoder(nn.Module):
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         veh = obs["vehicles"]
         vmask = obs["vehicles_mask"]
-        points = torch.cat([veh[..., :4], veh[..., 5:]], dim=-1)  # drop the svo column
+        points = torch.cat([veh[..., :SVO_COLUMN], veh[..., SVO_COLUMN + 1:]], dim=-1)  # drop the svo column
         vehicle_tokens = torch.cat([self.vehicle_set(points, vmask), self.svo_proj(obs["svo_in"])], dim=-1)
         vehicle_valid = vmask.any(-1)
         tokens, valid = [vehicle_tokens], [vehicle_valid]

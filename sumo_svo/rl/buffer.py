@@ -15,8 +15,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..features import observation_space
 from ..config import ObservationConfig
+from ..features import observation_space
+from ..methods import STORED_TERMS, get_method, reward_terms
 from .batch import to_torch
 
 STORED = {
@@ -32,10 +33,11 @@ class ReplayBuffer:
     def __init__(self, capacity: int, obs_cfg: ObservationConfig, method: str):
         space = observation_space(obs_cfg)
         self.capacity = int(capacity)
-        self.method = method
+        self.method = get_method(method)
         self.obs = {k: np.zeros((self.capacity,) + space[k].shape, dtype=dt) for k, dt in STORED.items()}
         self.action = np.zeros((self.capacity, 2), dtype=np.float32)
-        self.reward = np.zeros(self.capacity, dtype=np.float32)
+        self.reward = np.zeros(self.capacity, dtype=np.float32)  # the method's training reward
+        self.terms = {k: np.zeros(self.capacity, dtype=np.float32) for k in STORED_TERMS}  # its ingredients
         self.terminal = np.zeros(self.capacity, dtype=np.bool_)
         self.next_row = np.full(self.capacity, -1, dtype=np.int64)
         self.has_next = np.zeros(self.capacity, dtype=np.bool_)
@@ -45,7 +47,7 @@ class ReplayBuffer:
 
     @property
     def bytes_per_row(self) -> int:
-        arrays = list(self.obs.values()) + [self.action, self.reward, self.terminal, self.next_row, self.has_next]
+        arrays = list(self.obs.values()) + list(self.terms.values()) + [self.action, self.reward, self.terminal, self.next_row, self.has_next]
         return int(sum(a.nbytes for a in arrays) // self.capacity)
 
     def add_obs(self, obs: dict[str, np.ndarray], rows: np.ndarray) -> np.ndarray:
@@ -60,10 +62,14 @@ class ReplayBuffer:
         self.size = int(min(self.size + n, self.capacity))
         return idx
 
-    def add_transitions(self, rows: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminal: np.ndarray, next_rows: np.ndarray) -> None:
-        """Complete the transitions starting at `rows` (all arrays over the same agents)."""
+    def add_transitions(self, rows: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminal: np.ndarray,
+                        next_rows: np.ndarray, terms: dict[str, np.ndarray] | None = None) -> None:
+        """Complete the transitions starting at `rows` (all arrays over the same agents); `terms` holds the
+        STORED_TERMS of these transitions (zeros when not given)."""
         self.action[rows] = actions
         self.reward[rows] = rewards
+        for k, v in self.terms.items():
+            v[rows] = terms[k] if terms is not None else 0.0
         self.terminal[rows] = terminal
         self.next_row[rows] = next_rows
         self.has_next[rows] = True
@@ -73,12 +79,17 @@ class ReplayBuffer:
         """Store the first observations of an episode; returns (N,) the row of each agent's latest observation."""
         return self.add_obs(obs, np.arange(len(obs["vehicles"]))).astype(np.int64)
 
-    def add_step(self, rows: np.ndarray, actions: np.ndarray, result, rewards: np.ndarray) -> None:
+    def add_step(self, rows: np.ndarray, actions: np.ndarray, result, rewards: np.ndarray | None = None) -> None:
         """Record one environment step: the new observations of the agents that acted and their
-        transitions from `rows` (updated in place to the new rows)."""
+        transitions from `rows` (updated in place to the new rows). The reward is the method's training
+        reward from the step's terms unless `rewards` (N,) is given."""
+        terms = reward_terms(result)
+        if rewards is None:
+            rewards = self.method.reward(terms)
         acted = np.flatnonzero(result.active)
         new_rows = self.add_obs(result.obs, acted)
-        self.add_transitions(rows[acted], actions[acted], rewards[acted], result.terminated[acted], new_rows)
+        self.add_transitions(rows[acted], actions[acted], rewards[acted], result.terminated[acted], new_rows,
+                             {k: terms[k][acted] for k in STORED_TERMS})
         rows[acted] = new_rows
 
     def __len__(self) -> int:
@@ -100,6 +111,7 @@ class ReplayBuffer:
             "next_obs": self._gather(nxt, device),
             "action": torch.as_tensor(self.action[rows], device=device),
             "reward": torch.as_tensor(self.reward[rows], device=device),
+            "reward_terms": {k: torch.as_tensor(v[rows], device=device) for k, v in self.terms.items()},
             "terminal": torch.as_tensor(self.terminal[rows].astype(np.float32), device=device),
         }
 
@@ -110,6 +122,7 @@ class ReplayBuffer:
         data = {f"obs_{k}": v[:n] for k, v in self.obs.items()}
         data.update(action=self.action[:n], reward=self.reward[:n], terminal=self.terminal[:n],
                     next_row=self.next_row[:n], has_next=self.has_next[:n],
+                    **{f"term_{k}": v[:n] for k, v in self.terms.items()},
                     meta=np.array([self.pos, self.size, self.transitions, self.capacity], dtype=np.int64))
         return data
 
@@ -121,6 +134,8 @@ class ReplayBuffer:
             self.obs[k][:size] = data[f"obs_{k}"]
         for name in ("action", "reward", "terminal", "next_row", "has_next"):
             getattr(self, name)[:size] = data[name]
+        for k, v in self.terms.items():  # memories saved before the terms were kept: zeros
+            v[:size] = data[f"term_{k}"] if f"term_{k}" in data else 0.0
         self.pos, self.size, self.transitions = pos, size, transitions
 
 
@@ -131,5 +146,4 @@ def fill_with_random_episodes(env, buffer: ReplayBuffer, episodes: int, seed: in
         rows = buffer.start_episode(env.reset(seed=seed + ep)[0])
         while not env.done:
             actions = rng.uniform(-1.0, 1.0, (env.n, 2)) * [1.0, steer_scale]
-            result = env.step(actions)
-            buffer.add_step(rows, actions, result, result.reward)
+            buffer.add_step(rows, actions, env.step(actions))

@@ -99,6 +99,9 @@ class SAC:
         self.alpha_opt.zero_grad(set_to_none=True)
         alpha_loss.backward()
         self.alpha_opt.step()
+        if sac.alpha_min > 0:
+            with torch.no_grad():
+                self.log_alpha.clamp_(min=math.log(sac.alpha_min))
 
         # Targets follow the critics slowly.
         with torch.no_grad():

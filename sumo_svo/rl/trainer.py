@@ -20,6 +20,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import shutil
 import signal
 import sys
 import time
@@ -31,9 +32,12 @@ import torch
 from .. import checkpoint as ckpt
 from ..config import ConfigError, TrainConfig
 from ..env import SVOEnv
+from ..errors import OutputDirLockedError, WriteFailedError
 from ..evaluate import EPISODE_COLUMNS, episode_row, run_episode
 from ..metrics import CsvLog, run_metadata, truncate_rows
-from .batch import to_torch, training_reward
+from ..learned import LearnedPolicy
+from ..methods import get_method
+from .batch import to_torch
 from .buffer import ReplayBuffer
 from .sac import SAC, resolve_device
 
@@ -41,26 +45,6 @@ TRAIN_COLUMNS = EPISODE_COLUMNS + ["train_step", "updates", "alpha", "critic_los
 EVAL_COLUMNS = EPISODE_COLUMNS + ["train_step"]
 EVAL_SEED_BASE = 1_000_000
 KEEP_CHECKPOINTS = 3
-
-
-class OutputDirLockedError(RuntimeError):
-    """Another live run writes to the same output folder."""
-
-
-class LearnedPolicy:
-    """A trained decision policy as a `policy(env) -> actions (N, 2)` callable (one forward per decision)."""
-
-    def __init__(self, sac: SAC, method: str, deterministic: bool = True):
-        self.sac, self.method, self.deterministic = sac, method, deterministic
-        self.name = method
-
-    def __call__(self, env: SVOEnv) -> np.ndarray:
-        actions = np.zeros((env.n, 2))
-        rows = np.flatnonzero(env.active)
-        if len(rows):
-            obs = to_torch(env.obs, self.method, self.sac.device, rows=rows)
-            actions[rows] = self.sac.act(obs, self.deterministic)
-        return actions
 
 
 def config_hash(cfg: TrainConfig) -> str:
@@ -165,6 +149,7 @@ class Trainer:
         self.env = SVOEnv(cfg.env)
         self.sac = SAC(cfg, self.env.features.static_table(), self.device)
         self.buffer = ReplayBuffer(cfg.sac.buffer_size, cfg.env.observation, cfg.method)
+        self._method = get_method(cfg.method)
         self.rng = np.random.default_rng(cfg.seed)
         self.step = 0
         self.episode = 0
@@ -248,9 +233,22 @@ class Trainer:
 
     # -------------------------------------------------------------- checkpoints
     def save_checkpoint(self, name: str | None = None, with_buffer: bool = True) -> Path:
+        """The networks' checkpoint first (and `latest` pointed at it), then the replay memory. When the
+        memory cannot be written (a full disk), the networks' checkpoint stays, its manifest says the
+        memory was not saved (a resume then refills it, not exactly), the temp files go, and the write
+        error is raised."""
         name = name or f"ckpt-{self.step:09d}.pt"
+        path = self._write_checkpoint(name, buffer_saved=False, note="not saved" if with_buffer and self.cfg.save_buffer else "not kept")
         if with_buffer and self.cfg.save_buffer:
-            self._save_buffer()
+            try:
+                self._save_buffer()
+            except WriteFailedError as exc:
+                self._write_checkpoint(name, buffer_saved=False, note=f"not saved: {exc}")
+                raise
+            path = self._write_checkpoint(name, buffer_saved=True, note="buffer/")
+        return path
+
+    def _write_checkpoint(self, name: str, buffer_saved: bool, note: str) -> Path:
         state = {
             "sac": self.sac.state_dict(),
             "step": self.step,
@@ -258,13 +256,13 @@ class Trainer:
             "best_success": self.best_success,
             "numpy_rng": json.dumps(self.rng.bit_generator.state),
             "torch_rng": torch.get_rng_state(),
-            "buffer_step": self.step if (with_buffer and self.cfg.save_buffer) else -1,
+            "buffer_step": self.step if buffer_saved else -1,
             # The episode in progress (empty at episode boundaries): its actions so far and the buffer
             # rows of its agents' latest observations, to continue it exactly on resume.
             "episode_actions": torch.as_tensor(self._pending_actions()),
             "episode_rows": torch.as_tensor(self._rows if not self.env.done else np.zeros(0, dtype=np.int64)),
         }
-        path = ckpt.save(self.out / name, state, self._manifest_meta())
+        path = ckpt.save(self.out / name, state, self._manifest_meta() | {"replay_memory": note})
         ckpt.load(path)  # verify before pointing `latest` at it
         if name.startswith("ckpt-"):
             ckpt.set_latest(self.out, name)
@@ -275,28 +273,32 @@ class Trainer:
 
     def _save_buffer(self) -> None:
         tmp = self.out / "buffer.tmp"
-        tmp.mkdir(exist_ok=True)
-        for k, v in self.buffer.state().items():
-            np.save(tmp / f"{k}.npy", v)
+        data = self.buffer.state()
+        needed = int(sum(v.nbytes for v in data.values()))
+        try:
+            tmp.mkdir(exist_ok=True)
+            for k, v in data.items():
+                np.save(tmp / f"{k}.npy", v)
+        except OSError as exc:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise WriteFailedError(self.out / "buffer", needed, exc) from None
         final = self.out / "buffer"
         old = self.out / "buffer.old"
         if final.exists():
             os.replace(final, old)
         os.replace(tmp, final)
         if old.exists():
-            for p in old.glob("*"):
-                p.unlink()
-            old.rmdir()
+            shutil.rmtree(old, ignore_errors=True)
 
     # -------------------------------------------------------------- loop
     def evaluate(self) -> float:
         """Deterministic episodes on fixed seeds at eval_agents agents; rows go to eval.csv. Returns mean success."""
         cfg = self.cfg
-        policy = LearnedPolicy(self.sac, cfg.method, deterministic=True)
+        policy = LearnedPolicy(self.sac.policy, cfg.method, deterministic=True, device=self.device)
         rows = []
         for k in range(cfg.eval_episodes):
             res = run_episode(self.env, policy, EVAL_SEED_BASE + k, n_agents=cfg.eval_agents)
-            row = episode_row(k, res, self.env.scenario.name, cfg.method, cfg.env.svo) | {"train_step": self.step}
+            row = episode_row(k, res, self.env.scenario.name, cfg.method, cfg.env.svo, policy.source.spec) | {"train_step": self.step}
             self.eval_log.write(row)
             rows.append(row)
         success = float(np.mean([r["success"] for r in rows]))
@@ -390,10 +392,10 @@ class Trainer:
             actions[live] = sac.act(to_torch(obs, cfg.method, self.device, rows=live))
         res = env.step(actions)
         self._episode_actions.append(actions)
-        buf.add_step(self._rows, actions, res, training_reward(res, cfg.method))
+        buf.add_step(self._rows, actions, res)
         self.step += 1
         if buf.transitions >= cfg.sac.learning_starts and len(buf) >= cfg.sac.batch_size:
-            for _ in range(cfg.sac.updates_per_step):
+            for _ in range(cfg.sac.updates_per_step if self.step % cfg.sac.update_every == 0 else 0):
                 self.last_losses = sac.update(buf.sample(cfg.sac.batch_size, self.rng, self.device))
         return res.obs
 
@@ -401,7 +403,7 @@ class Trainer:
         from ..evaluate import EpisodeResult
 
         res = EpisodeResult(self.cfg.seed + self.episode, self.env.episode_summary(), {}, time.perf_counter() - self._episode_start)
-        row = episode_row(self.episode, res, self.env.scenario.name, self.cfg.method, self.cfg.env.svo)
+        row = episode_row(self.episode, res, self.env.scenario.name, self.cfg.method, self.cfg.env.svo, self._method.training_source)
         row.update(train_step=self.step, updates=self.sac.updates, alpha=self.last_losses.get("alpha", float("nan")),
                    critic_loss=self.last_losses.get("critic_loss", float("nan")), actor_loss=self.last_losses.get("actor_loss", float("nan")))
         self.train_log.write(row)
@@ -431,19 +433,3 @@ class Trainer:
         if getattr(self, "env", None) is not None:
             self.env.close()
         self.lock.release()
-
-
-def load_policy(path: str | Path, device: str = "cpu", env: SVOEnv | None = None) -> tuple[SAC, TrainConfig]:
-    """A trained policy from a checkpoint (.pt with its manifest) for evaluation."""
-    state, manifest = ckpt.load(Path(path))
-    cfg = TrainConfig.from_saved(manifest["config"])
-    cfg.device = device
-    table = env.features.static_table() if env is not None else None
-    if table is None:
-        raise ConfigError("load_policy needs the environment the policy will drive (its map polylines)")
-    sac = SAC(cfg, table, resolve_device(device))
-    try:
-        sac.load_state_dict(state["sac"], policy_only=True)
-    except RuntimeError as exc:
-        raise ckpt.IncompatibleCheckpointError(f"{path}: the saved networks do not fit ({exc})") from None
-    return sac, cfg

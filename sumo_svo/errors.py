@@ -1,0 +1,42 @@
+"""Errors the command line turns into one-line messages, in a module without heavy imports (so that
+`sumo-svo` can catch them without importing torch or libsumo at start-up)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint is missing or cannot be used."""
+
+
+class CheckpointCorruptError(CheckpointError):
+    def __init__(self, path: Path, reason: str):
+        super().__init__(f"checkpoint {path} is corrupt: {reason}")
+        self.path, self.reason = path, reason
+
+
+class IncompatibleCheckpointError(CheckpointError):
+    """The checkpoint was made by an incompatible format, package or architecture."""
+
+
+class OutputDirLockedError(RuntimeError):
+    """Another live run writes to the same output folder."""
+
+
+class WriteFailedError(OSError):
+    """A file could not be written (disk full, read-only, permissions): one line naming the file, the
+    space the write needed and what to do; the command line prints it and exits with 2."""
+
+    def __init__(self, path, needed_bytes: int | None, cause: BaseException):
+        reason = getattr(cause, "strerror", None) or str(cause) or type(cause).__name__
+        need = f" (it needed {_size(needed_bytes)})" if needed_bytes else ""
+        super().__init__(f"cannot write {path}{need}: {reason}; free space on that disk or write elsewhere, then rerun")
+        self.path, self.needed_bytes = path, needed_bytes
+
+
+def _size(n: int) -> str:
+    for unit in ("bytes", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n} bytes"

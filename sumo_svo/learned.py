@@ -1,0 +1,70 @@
+"""Trained decision policies for evaluation: load a checkpoint, drive the batched core with it.
+
+Nothing of the training machinery (run lock, stop flag, replay memory, optimisers) is imported here, so
+evaluation, data collection and the recognition pipeline load a policy without it.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from . import checkpoint as ckpt
+from .config import ConfigError, TrainConfig
+from .methods import get_method
+from .nn.decision import DecisionPolicy
+from .rl.sac import resolve_device
+from .rl.batch import to_torch
+from .svo_sources import SVOSource
+
+
+class LearnedPolicy:
+    """A decision policy as a `policy(env) -> actions (N, 2)` callable: one forward for all live agents.
+
+    `source` fills the neighbours' SVO inputs (default: the method's training source); the ego's slot
+    follows the method. `reset(seed)` (called by `evaluate.run_episode`) re-seeds the source per episode.
+    """
+
+    def __init__(self, policy: DecisionPolicy, method: str, deterministic: bool = True,
+                 source: SVOSource | None = None, device: torch.device | str = "cpu"):
+        self.policy, self.method, self.deterministic = policy, get_method(method), deterministic
+        self.source = source or self.method.source()
+        self.device = torch.device(device)
+        self.name = self.method.name
+
+    def reset(self, seed: int | None) -> None:
+        self.source.reset(seed)
+
+    def inputs(self, env) -> tuple[np.ndarray, dict[str, torch.Tensor]]:
+        """The live rows and the decision policy's torch inputs for them."""
+        rows = np.flatnonzero(env.active)
+        return rows, to_torch(env.obs, self.method, self.device, rows=rows, source=self.source, env=env)
+
+    def __call__(self, env) -> np.ndarray:
+        actions = np.zeros((env.n, 2))
+        rows, obs = self.inputs(env)
+        if len(rows):
+            was_training = self.policy.training
+            self.policy.eval()
+            actions[rows] = self.policy.act(obs, self.deterministic).cpu().numpy().astype(np.float64)
+            self.policy.train(was_training)
+        return actions
+
+
+def load_policy(path: str | Path, device: str = "cpu", env=None) -> tuple[DecisionPolicy, TrainConfig]:
+    """The decision policy of a checkpoint (.pt with its manifest) and the run's config, for evaluation.
+    `env` is the environment the policy will drive (its map polylines feed the static encoder)."""
+    if env is None:
+        raise ConfigError("load_policy needs the environment the policy will drive (its map polylines)")
+    state, manifest = ckpt.load(Path(path))
+    cfg = TrainConfig.from_saved(manifest["config"])
+    cfg.device = device
+    table = {k: torch.as_tensor(v) for k, v in env.features.static_table().items()}
+    policy = DecisionPolicy(cfg.model, table, cfg.env.observation.perception_range).to(resolve_device(device))
+    try:
+        policy.load_state_dict(state["sac"]["policy"])
+    except RuntimeError as exc:
+        raise ckpt.IncompatibleCheckpointError(f"{path}: the saved networks do not fit ({exc})") from None
+    policy.eval()
+    return policy, cfg

@@ -1,0 +1,96 @@
+"""The registry of training methods: what each learns from and which SVO inputs it sees.
+
+A method is one `Method` entry. The trainer, the replay memory and the command line read it; nothing
+else branches on a method's name. Adding a method (CoPO, Recog) is one entry here plus, if it needs
+them, its extra losses in its own module.
+
+- `ego_svo`: the ego's own slot holds its true SVO (`[svo, 1]`), else `[0, 0]`.
+- `training_source`: the SVO source (svo_sources.py) that fills the neighbour slots during training and,
+  by default, at evaluation.
+- `reward(terms)`: the per-transition training reward from the named terms of a step
+  (`REWARD_TERMS`: "mixed" = the SVO-mixed R_i, "own" = the individual r_i, "neighbour_mean" = r^s_i).
+  The replay memory keeps "own" and "neighbour_mean" next to the training reward, so a method that needs
+  them separately (CoPO's neighbour critic) finds them there.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .svo_sources import SVOSource, neighbour_slots, parse_source, true_svo_inputs
+
+REWARD_TERMS = ("mixed", "own", "neighbour_mean")
+STORED_TERMS = ("own", "neighbour_mean")
+"""Terms stored per transition besides the training reward."""
+
+
+@dataclass(frozen=True)
+class Method:
+    name: str
+    summary: str
+    ego_svo: bool
+    training_source: str
+    reward: Callable[[dict[str, np.ndarray]], np.ndarray]
+
+    def source(self) -> SVOSource:
+        """A fresh instance of the training-time neighbour source."""
+        return parse_source(self.training_source)
+
+
+METHODS: dict[str, Method] = {}
+
+
+def register(method: Method) -> Method:
+    if method.name in METHODS:
+        raise ValueError(f"method {method.name!r} is registered twice")
+    METHODS[method.name] = method
+    return method
+
+
+register(Method(
+    "truesvo", "SVO-mixed reward R_i; sees its own and its neighbours' true SVOs",
+    ego_svo=True, training_source="true", reward=lambda t: t["mixed"]))
+register(Method(
+    "macad", "selfish: learns from its own r_i (phi = 0); sees no SVO at all ([0, 0] in every slot)",
+    ego_svo=False, training_source="none", reward=lambda t: t["own"]))
+
+
+def get_method(name: str) -> Method:
+    """The registered method `name`, or a ConfigError listing the known ones."""
+    from .config import ConfigError
+
+    try:
+        return METHODS[name]
+    except KeyError:
+        raise ConfigError(f"unknown method {name!r}: use one of {', '.join(METHODS)}") from None
+
+
+def reward_terms(result) -> dict[str, np.ndarray]:
+    """The named reward terms of an environment step (StepResult), (N,) each."""
+    terms = result.info["reward_terms"]
+    return {"mixed": result.reward, "own": terms["total"], "neighbour_mean": terms["neighbour_mean"]}
+
+
+def svo_inputs(obs: dict[str, np.ndarray], method: Method | str, source: SVOSource | None = None,
+               rows: np.ndarray | None = None, env=None) -> np.ndarray:
+    """(..., V, 2) float32 [svo, known] per vehicle slot: the ego slot by the method, the neighbour slots
+    by `source` (default: the method's training source). `rows` (the live agents the observation rows
+    belong to) and `env` are passed to sources that need them."""
+    m = get_method(method) if isinstance(method, str) else method
+    out = true_svo_inputs(obs, ego=m.ego_svo)
+    out[neighbour_slots(obs)] = 0.0
+    (source or _training_source(m)).fill(out, obs, rows, env)
+    return out
+
+
+_SOURCES: dict[str, SVOSource] = {}
+
+
+def _training_source(m: Method) -> SVOSource:
+    # Training sources are stateless (true, none); one instance each serves every call.
+    src = _SOURCES.get(m.name)
+    if src is None:
+        src = _SOURCES[m.name] = m.source()
+    return src

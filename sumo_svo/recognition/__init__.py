@@ -1,0 +1,1 @@
+"""Stage 2: the SVO recognition pipeline (dataset collection, training, the recog:PATH source)."""

@@ -1,0 +1,107 @@
+"""`recog:PATH` and `recog-mean:PATH`: neighbour SVOs estimated by a recognition network (Recog).
+
+At every decision, one recognition forward over all live agents estimates the SVO of every learned agent
+in each agent's view from the current 10-step window; the estimates replace the neighbours' SVO inputs
+of the unchanged decision policy (the ego keeps its own true SVO: the method decides that slot).
+
+`recog-mean:PATH` (beyond the paper) accumulates evidence over the episode: for each observer and target
+agent, the running mean of all estimates so far replaces the current one.
+
+The source also measures the recognition error as the paper defines it: at each step, the mean of
+|phi_hat - phi| over all valid (observer, target) pairs of that step (of the estimates fed to the
+policy); per episode, the mean of the per-step means (`episode_metrics`), and per step (`step_rows`).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..config import ConfigError
+from ..features import recognition_view
+from ..svo_sources import fill_known, neighbour_slots, register_source
+
+INPUT_KEYS = ("vehicles", "vehicles_mask", "vehicle_type", "static_id", "static_pose")
+
+
+class RecognitionSource:
+    """Fills the neighbour slots with a recognition network's estimates (see module docstring)."""
+
+    def __init__(self, path: str, accumulate: bool = False, device: str = "cpu"):
+        self.path = Path(path)
+        if not self.path.exists():
+            from ..svo_sources import accepted_forms
+
+            raise ConfigError(f"neighbour SVO source 'recog{'-mean' if accumulate else ''}:{path}': no such recognition "
+                              f"checkpoint; train one with `sumo-svo train-recog` (accepted forms: {', '.join(accepted_forms())})")
+        self.accumulate = accumulate
+        self.spec = f"recog{'-mean' if accumulate else ''}:{path}"
+        self.device = torch.device(device)
+        self.net = None
+        self.manifest = None
+        self._scenario = None
+        self.reset(None)
+
+    def _ensure(self, env) -> None:
+        from .train import load_recognition
+
+        if self.net is None or self._scenario != env.scenario.name:
+            self.net, self.manifest = load_recognition(self.path, str(self.device), env.features.static_table())
+            if self.manifest["scenario"] != env.scenario.name:
+                raise ConfigError(f"{self.path} was trained on scenario {self.manifest['scenario']!r}, "
+                                  f"not {env.scenario.name!r}")
+            if self.manifest["observation"]["max_vehicles"] != env.cfg.observation.max_vehicles:
+                raise ConfigError(f"{self.path} expects {self.manifest['observation']['max_vehicles']} vehicle slots, "
+                                  f"this environment has {env.cfg.observation.max_vehicles}")
+            self._scenario = env.scenario.name
+
+    def reset(self, seed: int | None) -> None:
+        self._sum = self._count = None
+        self.steps: list[tuple[int, float, int]] = []  # (step, mean |error|, pairs)
+
+    @torch.no_grad()
+    def estimate(self, env, rows: np.ndarray) -> np.ndarray:
+        """(n, V) current-window estimates for the live agents `rows`."""
+        self._ensure(env)
+        obs = env.obs
+        batch = {k: torch.as_tensor(obs[k][rows], device=self.device) for k in INPUT_KEYS}
+        batch["vehicles"] = torch.as_tensor(recognition_view(obs["vehicles"][rows]), device=self.device).float()
+        batch["static_pose"] = batch["static_pose"].float()
+        batch["vehicle_type"] = batch["vehicle_type"].long()
+        batch["static_id"] = batch["static_id"].long()
+        batch["own_svo"] = torch.as_tensor(env.svo[rows], device=self.device).float()
+        return self.net(batch).cpu().numpy().astype(np.float32)
+
+    def fill(self, svo_in: np.ndarray, obs: dict[str, np.ndarray], rows: np.ndarray, env) -> None:
+        if env is None or rows is None:
+            raise ConfigError("the recog source needs the environment and the live rows (LearnedPolicy passes them)")
+        slots = neighbour_slots(obs)
+        est = self.estimate(env, rows)
+        who = env.neighbour_index[rows]  # (n, V) agent index behind each slot, -1 for none / background
+        if self.accumulate:
+            if self._sum is None or self._sum.shape[0] != env.n:
+                self._sum = np.zeros((env.n, env.n))
+                self._count = np.zeros((env.n, env.n))
+            obs_i, slot_k = np.nonzero(slots)
+            observer, target = rows[obs_i], who[obs_i, slot_k]
+            self._sum[observer, target] += est[obs_i, slot_k]
+            self._count[observer, target] += 1
+            est = est.copy()
+            est[obs_i, slot_k] = self._sum[observer, target] / self._count[observer, target]
+        fill_known(svo_in, slots, est)
+        if slots.any():
+            truth = env.svo[np.where(slots, who, 0)]
+            err = np.abs(est - truth)[slots]
+            self.steps.append((int(env.t), float(err.mean()), int(slots.sum())))
+
+    def episode_metrics(self) -> dict[str, float]:
+        """The episode's recognition error: the mean over steps of the per-step mean error."""
+        return {"recog_error": float(np.mean([e for _, e, _ in self.steps])) if self.steps else float("nan")}
+
+    def step_rows(self) -> list[dict]:
+        return [{"step": t, "recog_error": e, "pairs": n} for t, e, n in self.steps]
+
+
+register_source("recog", lambda arg: RecognitionSource(arg), "recog:PATH")
+register_source("recog-mean", lambda arg: RecognitionSource(arg, accumulate=True), "recog-mean:PATH")

@@ -1,0 +1,71 @@
+"""Intervals for the results tables: paired bootstrap over episodes, and a two-level bootstrap over
+training seeds and their episodes (as rliable's stratified bootstrap does), percentile intervals.
+
+All functions take an explicit seed and are deterministic.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def bootstrap_mean(values: np.ndarray, resamples: int = 10_000, seed: int = 0, level: float = 0.95) -> tuple[float, float, float]:
+    """(mean, low, high) of `values` (n,), resampling them with replacement."""
+    v = np.asarray(values, dtype=float)
+    if v.size == 0:
+        return float("nan"), float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, v.size, size=(resamples, v.size))
+    means = v[idx].mean(axis=1)
+    lo, hi = np.quantile(means, [(1 - level) / 2, (1 + level) / 2])
+    return float(v.mean()), float(lo), float(hi)
+
+
+def paired_difference(a: np.ndarray, b: np.ndarray, resamples: int = 10_000, seed: int = 0,
+                      level: float = 0.95) -> tuple[float, float, float]:
+    """(mean of a - b, low, high): a and b (n,) are paired (the same evaluation episodes, in order)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.shape != b.shape:
+        raise ValueError(f"paired samples need the same episodes: {a.shape} vs {b.shape}")
+    return bootstrap_mean(a - b, resamples, seed, level)
+
+
+def ratio_bootstrap(num: np.ndarray, den: np.ndarray, resamples: int = 10_000, seed: int = 0,
+                    level: float = 0.95) -> tuple[float, float, float]:
+    """(sum num / sum den, low, high), resampling the units (e.g. episodes) that hold num/den counts."""
+    num, den = np.asarray(num, dtype=float), np.asarray(den, dtype=float)
+    if den.sum() <= 0:
+        return float("nan"), float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, num.size, size=(resamples, num.size))
+    d = den[idx].sum(axis=1)
+    r = num[idx].sum(axis=1) / np.where(d > 0, d, np.nan)
+    lo, hi = np.nanquantile(r, [(1 - level) / 2, (1 + level) / 2])
+    return float(num.sum() / den.sum()), float(lo), float(hi)
+
+
+def seeds_bootstrap(groups: list[np.ndarray], resamples: int = 10_000, seed: int = 0,
+                    level: float = 0.95) -> tuple[float, float, float]:
+    """(mean, low, high) over training seeds: `groups[s]` holds seed s's per-episode values. Each resample
+    draws the seeds with replacement, then episodes with replacement within each drawn seed; the
+    statistic is the mean over seeds of the per-seed means. With one seed it reduces to bootstrap_mean."""
+    groups = [np.asarray(g, dtype=float) for g in groups if len(g)]
+    if not groups:
+        return float("nan"), float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    k = len(groups)
+    stats = np.empty(resamples)
+    pick = rng.integers(0, k, size=(resamples, k))
+    for r in range(resamples):
+        means = [groups[s][rng.integers(0, groups[s].size, groups[s].size)].mean() for s in pick[r]]
+        stats[r] = np.mean(means)
+    lo, hi = np.quantile(stats, [(1 - level) / 2, (1 + level) / 2])
+    return float(np.mean([g.mean() for g in groups])), float(lo), float(hi)
+
+
+def paired_seeds_difference(a: list[np.ndarray], b: list[np.ndarray], resamples: int = 10_000, seed: int = 0,
+                            level: float = 0.95) -> tuple[float, float, float]:
+    """Difference of two methods over training seeds, each seed's episodes paired with the same
+    evaluation episodes of the other method's seed of the same index: seeds_bootstrap of a[s] - b[s]."""
+    if len(a) != len(b):
+        raise ValueError(f"{len(a)} seeds against {len(b)}: pair the same number of training seeds")
+    return seeds_bootstrap([np.asarray(x, float) - np.asarray(y, float) for x, y in zip(a, b)], resamples, seed, level)

@@ -1,0 +1,168 @@
+"""What fills the decision policy's SVO inputs: the ego's own slot and its neighbours' slots.
+
+Each vehicle slot of an observation gets the pair `[svo, known]`. The ego's slot (slot 0) is decided by
+the method (TrueSVO: its own true SVO; MACAD: `[0, 0]`) and never by a source. A *source* fills the
+slots of the learned agents in view (vehicle type AGENT); background vehicles are always `[0, 0]`.
+
+Sources, by their command-line spelling (`sumo-svo eval --neighbour-svo SPEC`):
+- `true`        the neighbours' true SVOs (what TrueSVO trains with);
+- `constant:X`  X in [0, 1] in every learned-agent slot, known = 1;
+- `noise`       a fresh U[0, 1] per slot and decision from a generator seeded by the episode seed, so an
+                episode replays exactly (known = 1);
+- `none`        `[0, 0]`: the input MACAD sees, "nothing known";
+- `recog:PATH`  estimates of a recognition network (stage 2), registered by `sumo_svo.recognition`.
+
+A source is an object with `reset(seed)` (called at each episode start) and `fill(svo_in, obs, rows,
+env)`, which overwrites the neighbour slots of `svo_in (n, V, 2)` for the live agents `rows`. Sources
+that run a network on the observation (recog) get the whole batched observation, so one forward serves
+every live agent. New kinds register with `register_source(prefix, factory)`.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+
+from .config import ConfigError
+from .features import AGENT, EGO, SVO_COLUMN
+
+NOISE_STREAM = 0x5F0
+"""Mixed into the episode seed for the noise source, so its draws never coincide with the episode's own."""
+
+
+def true_svo_inputs(obs: dict[str, np.ndarray], ego: bool = True) -> np.ndarray:
+    """(..., V, 2) float32 [svo, known]: the true SVO of every learned agent in view (and of the ego when
+    `ego`); background vehicles and empty slots [0, 0]."""
+    vt = obs["vehicle_type"]
+    present = obs["vehicles_mask"].any(-1)
+    known = (vt == AGENT) & present
+    if ego:
+        known = known | ((vt == EGO) & present)
+    out = np.zeros(vt.shape + (2,), dtype=np.float32)
+    out[..., 0] = np.where(known, obs["vehicles"][..., SVO_COLUMN].max(-1), 0.0)
+    out[..., 1] = known
+    return out
+
+
+def neighbour_slots(obs: dict[str, np.ndarray]) -> np.ndarray:
+    """(..., V) bool: the slots a source fills (learned agents in view other than the ego)."""
+    return (obs["vehicle_type"] == AGENT) & obs["vehicles_mask"].any(-1)
+
+
+def fill_known(svo_in: np.ndarray, slots: np.ndarray, values) -> None:
+    """Write [value, known = 1] into the `slots` (..., V) of svo_in (..., V, 2), in place."""
+    svo_in[..., 0] = np.where(slots, values, svo_in[..., 0])
+    svo_in[..., 1] = np.where(slots, 1.0, svo_in[..., 1])
+
+
+class SVOSource(Protocol):
+    spec: str
+
+    def reset(self, seed: int | None) -> None: ...
+
+    def fill(self, svo_in: np.ndarray, obs: dict[str, np.ndarray], rows: np.ndarray, env) -> None: ...
+
+
+class TrueSource:
+    """The neighbours' true SVOs."""
+
+    spec = "true"
+
+    def reset(self, seed: int | None) -> None:
+        pass
+
+    def fill(self, svo_in: np.ndarray, obs: dict[str, np.ndarray], rows: np.ndarray, env) -> None:
+        fill_known(svo_in, neighbour_slots(obs), obs["vehicles"][..., SVO_COLUMN].max(-1))
+
+
+class ConstantSource:
+    """One value X in every learned-agent neighbour slot (known = 1)."""
+
+    def __init__(self, value: float):
+        self.value = float(value)
+        self.spec = f"constant:{self.value:g}"
+
+    def reset(self, seed: int | None) -> None:
+        pass
+
+    def fill(self, svo_in: np.ndarray, obs: dict[str, np.ndarray], rows: np.ndarray, env) -> None:
+        fill_known(svo_in, neighbour_slots(obs), self.value)
+
+
+class NoiseSource:
+    """A fresh U[0, 1] per neighbour slot and decision (known = 1), reproducible from the episode seed."""
+
+    spec = "noise"
+
+    def __init__(self):
+        self.rng = np.random.default_rng([NOISE_STREAM])
+
+    def reset(self, seed: int | None) -> None:
+        self.rng = np.random.default_rng([NOISE_STREAM] if seed is None else [NOISE_STREAM, int(seed)])
+
+    def fill(self, svo_in: np.ndarray, obs: dict[str, np.ndarray], rows: np.ndarray, env) -> None:
+        slots = neighbour_slots(obs)
+        fill_known(svo_in, slots, self.rng.uniform(0.0, 1.0, slots.shape).astype(np.float32))
+
+
+class NoneSource:
+    """Nothing known about the neighbours: [0, 0], MACAD's input."""
+
+    spec = "none"
+
+    def reset(self, seed: int | None) -> None:
+        pass
+
+    def fill(self, svo_in: np.ndarray, obs: dict[str, np.ndarray], rows: np.ndarray, env) -> None:
+        slots = neighbour_slots(obs)
+        svo_in[slots] = 0.0
+
+
+def _constant(arg: str) -> SVOSource:
+    try:
+        value = float(arg)
+    except ValueError:
+        value = float("nan")
+    if not 0.0 <= value <= 1.0:
+        raise ConfigError(f"neighbour SVO source 'constant:{arg}': X must be a number in [0, 1], e.g. constant:0.5")
+    return ConstantSource(value)
+
+
+_FACTORIES: dict[str, tuple[Callable[[str], SVOSource], bool]] = {
+    "true": (lambda _: TrueSource(), False),
+    "noise": (lambda _: NoiseSource(), False),
+    "none": (lambda _: NoneSource(), False),
+    "constant": (_constant, True),
+}
+_FORMS = {"true": "true", "noise": "noise", "none": "none", "constant": "constant:X"}
+
+
+def register_source(prefix: str, factory: Callable[[str], SVOSource], form: str) -> None:
+    """Add a source kind `prefix:ARG` (e.g. recog:PATH); `factory(ARG)` builds it or raises ConfigError."""
+    _FACTORIES[prefix] = (factory, True)
+    _FORMS[prefix] = form
+
+
+def accepted_forms() -> list[str]:
+    _load_plugins()
+    return list(_FORMS.values())
+
+
+def _load_plugins() -> None:
+    # The recognition source lives with stage 2; importing it registers `recog:PATH`.
+    if "recog" not in _FACTORIES:
+        try:
+            from .recognition import source  # noqa: F401
+        except ImportError:
+            pass
+
+
+def parse_source(spec: str) -> SVOSource:
+    """'true' | 'constant:X' | 'noise' | 'none' | 'recog:PATH' -> a source, or a ConfigError naming the forms."""
+    _load_plugins()
+    prefix, sep, arg = str(spec).partition(":")
+    entry = _FACTORIES.get(prefix)
+    if entry is None or bool(sep) != entry[1] or (entry[1] and not arg):
+        raise ConfigError(f"unknown neighbour SVO source {spec!r}: use one of {', '.join(accepted_forms())}")
+    return entry[0](arg)

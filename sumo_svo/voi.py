@@ -1,0 +1,234 @@
+"""Value of SVO information: does the decision policy use what it is told about its neighbours?
+
+A paired evaluation of one checkpoint under several neighbour-SVO sources (the same episode seeds for
+every source): success, crash and speed, each source's difference from the reference (the first
+source, normally `true`) with a paired bootstrap 95 % interval over episodes. Then, for every source,
+how behaviour follows the agent's own SVO: success, speed and arrival per SVO bin, the speed gap
+between the highest and the lowest bin, and the yielding order at the scenario's conflict points (of
+two agents from different routes that pass the same point within `window` seconds, how often the
+lower-SVO one passes first; 50 % = no order).
+
+Outputs in `out/`: `eval-<source>.csv`, `agents-<source>.csv` (the usual per-episode and per-agent
+CSVs), `voi.md` (the tables) and `voi.json` (the same numbers).
+"""
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+
+from .config import ConfigError, EnvConfig
+from .stats import bootstrap_mean, paired_difference, ratio_bootstrap
+
+METRICS = ("success", "crash", "speed")
+SVO_BINS = 5
+
+
+def slug(source: str) -> str:
+    """A file-name-safe form of a source spec ('constant:0.5' -> 'constant-0.5', 'recog:runs/x/best.pt' ->
+    'recog-x', 'recog-mean:a/net.pt' -> 'recog-mean-net')."""
+    prefix, _, arg = source.partition(":")
+    if prefix.startswith("recog"):
+        path = Path(arg)
+        arg = path.parent.name if path.stem in ("best", "final", "latest") and path.parent.name else path.stem
+    return re.sub(r"[^A-Za-z0-9._-]+", "-", f"{prefix}-{arg}" if arg else prefix)
+
+
+def _done(out: Path, spec: str, checkpoint: str, episodes: int, seed: int) -> bool:
+    """The CSVs of `spec` in `out` already hold this evaluation (same checkpoint, seeds and count)."""
+    from .metrics import read_metadata, read_rows
+
+    ep, ag = out / f"eval-{slug(spec)}.csv", out / f"agents-{slug(spec)}.csv"
+    if not (ep.exists() and ag.exists()):
+        return False
+    meta, rows = read_metadata(ep), read_rows(ep)
+    same = meta.get("checkpoint_sha256") == _sha(checkpoint) if "checkpoint_sha256" in meta else meta.get("checkpoint") == str(checkpoint)
+    return (same and meta.get("neighbour_svo") == spec
+            and [int(r["seed"]) for r in rows] == list(range(seed, seed + episodes)))
+
+
+def _sha(path) -> str:
+    from .checkpoint import sha256
+
+    return sha256(Path(path))
+
+
+def evaluate_sources(cfg: EnvConfig, checkpoint: str, sources: list[str], episodes: int, seed: int, out: Path,
+                     device: str = "cpu", progress: bool = True, reuse: bool = False) -> None:
+    """One evaluation per source, all on seeds seed .. seed + episodes - 1, CSVs into `out`; with `reuse`,
+    sources whose CSVs already hold exactly this evaluation are not run again."""
+    from .env import SVOEnv
+    from .evaluate import rollout
+    from .learned import LearnedPolicy, load_policy
+    from .svo_sources import parse_source
+
+    parsed = [parse_source(s) for s in sources]  # every spec checked before SUMO starts
+    todo = [(spec, src) for spec, src in zip(sources, parsed) if not (reuse and _done(out, spec, checkpoint, episodes, seed))]
+    if not todo:
+        return
+    env = SVOEnv(cfg)
+    try:
+        net, train_cfg = load_policy(checkpoint, device, env)
+        for spec, source in todo:
+            policy = LearnedPolicy(net, train_cfg.method, deterministic=True, source=source, device=device)
+            rollout(env, policy, train_cfg.method, episodes, seed, str(out / f"eval-{slug(spec)}.csv"),
+                    str(out / f"agents-{slug(spec)}.csv"), progress=progress,
+                    metadata={"checkpoint": str(checkpoint), "checkpoint_sha256": _sha(checkpoint)})
+    finally:
+        env.close()
+
+
+def _read(out: Path, source: str):
+    import pandas as pd
+
+    ep, ag = out / f"eval-{slug(source)}.csv", out / f"agents-{slug(source)}.csv"
+    for p in (ep, ag):
+        if not p.exists():
+            raise ConfigError(f"{p} is missing: run `sumo-svo voi` without --from-csv to evaluate source {source!r}")
+    return pd.read_csv(ep, comment="#"), pd.read_csv(ag, comment="#")
+
+
+def yield_counts(agents, window_steps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per episode (in episode order): pairs of agents on different routes that passed the same conflict
+    point within `window_steps` decisions of each other (at different steps, with different SVOs), and how
+    many of those pairs the lower-SVO agent passed first."""
+    episodes = sorted(agents["episode"].unique())
+    lower_first, pairs = np.zeros(len(episodes)), np.zeros(len(episodes))
+    passed = agents[(agents["conflict_step"] >= 0) & agents["conflict"].notna() & (agents["conflict"] != "")]
+    by_episode = dict(tuple(passed.groupby("episode")))
+    for e, ep in enumerate(episodes):
+        g = by_episode.get(ep)
+        if g is None:
+            continue
+        for _, c in g.groupby("conflict"):
+            step, svo, route = c["conflict_step"].to_numpy(), c["svo"].to_numpy(), c["route"].to_numpy()
+            ds = step[:, None] - step[None, :]
+            contest = (np.abs(ds) <= window_steps) & (ds != 0) & (route[:, None] != route[None, :]) & (svo[:, None] < svo[None, :])
+            pairs[e] += contest.sum()
+            lower_first[e] += (contest & (ds < 0)).sum()
+    return lower_first, pairs
+
+
+def svo_spread(agents, resamples: int, seed: int) -> dict:
+    """Success, speed and arrival (%) per SVO bin, and the speed gap highest - lowest bin with an interval
+    from resampling episodes (agents of one episode are not independent)."""
+    edges = np.linspace(0.0, 1.0, SVO_BINS + 1)
+    b = np.clip(np.digitize(agents["svo"].to_numpy(), edges[1:-1]), 0, SVO_BINS - 1)
+    bins = []
+    for k in range(SVO_BINS):
+        g = agents[b == k]
+        bins.append({"bin": f"{edges[k]:.1f}-{edges[k + 1]:.1f}", "agents": int(len(g)),
+                     "success": 100 * float(g["success"].mean()), "speed": 100 * float(g["speed"].mean()),
+                     "arrived": 100 * float(g["arrived"].mean())})
+    # Per episode: speed sums and counts in the top and bottom bins, resampled by episode.
+    episodes = agents["episode"].to_numpy()
+    uniq, inv = np.unique(episodes, return_inverse=True)
+    speed = agents["speed"].to_numpy()
+    sums = np.zeros((2, len(uniq)))
+    counts = np.zeros((2, len(uniq)))
+    for row, k in enumerate((SVO_BINS - 1, 0)):
+        m = b == k
+        np.add.at(sums[row], inv[m], speed[m])
+        np.add.at(counts[row], inv[m], 1)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(uniq), size=(resamples, len(uniq)))
+    s, c = sums[:, idx].sum(-1), counts[:, idx].sum(-1)
+    gaps = 100 * (s[0] / np.maximum(c[0], 1) - s[1] / np.maximum(c[1], 1))
+    gap = 100 * (sums[0].sum() / max(counts[0].sum(), 1) - sums[1].sum() / max(counts[1].sum(), 1))
+    lo, hi = np.quantile(gaps, [0.025, 0.975])
+    return {"bins": bins, "speed_gap": (float(gap), float(lo), float(hi))}
+
+
+def _fmt(m: float, lo: float, hi: float, sign: bool = False) -> str:
+    return f"{m:+.1f} [{lo:+.1f}, {hi:+.1f}]" if sign else f"{m:.1f} [{lo:.1f}, {hi:.1f}]"
+
+
+def report(out: Path, sources: list[str], decision_dt: float, window: float = 3.0, resamples: int = 10_000,
+           seed: int = 0, title: str = "") -> tuple[str, dict]:
+    """The value-of-information tables (markdown) and their numbers, from the CSVs in `out`."""
+    data = {s: _read(out, s) for s in sources}
+    ref = sources[0]
+    ref_ep = data[ref][0]
+    for s in sources[1:]:
+        ep = data[s][0]
+        if list(ep["seed"]) != list(ref_ep["seed"]):
+            raise ConfigError(f"{out}: source {s!r} was evaluated on other episode seeds than {ref!r}; "
+                              "a paired comparison needs the same seeds (rerun without --from-csv)")
+    numbers: dict = {"checkpoint": title, "episodes": int(len(ref_ep)), "reference": ref, "sources": {}}
+    lines = [f"Paired evaluation{(' of ' + title) if title else ''}: {len(ref_ep)} episodes, seeds "
+             f"{int(ref_ep['seed'].min())}-{int(ref_ep['seed'].max())}, the same for every source; "
+             f"differences from `{ref}` with paired bootstrap 95 % intervals over episodes.", "",
+             "| neighbour SVOs | success (%) | crash (%) | speed (%) | success - ref | crash - ref | speed - ref |",
+             "|---|---|---|---|---|---|---|"]
+    for s in sources:
+        ep = data[s][0]
+        cells, entry = [], {}
+        for m in METRICS:
+            mean, lo, hi = bootstrap_mean(ep[m].to_numpy(), resamples, seed)
+            cells.append(_fmt(mean, lo, hi))
+            entry[m] = (mean, lo, hi)
+        for m in METRICS:
+            if s == ref:
+                cells.append("")
+                continue
+            d = paired_difference(ep[m].to_numpy(), ref_ep[m].to_numpy(), resamples, seed)
+            entry[f"{m}_diff"] = d
+            cells.append(_fmt(*d, sign=True))
+        numbers["sources"][s] = entry
+        lines.append(f"| `{s}` | " + " | ".join(cells) + " |")
+
+    recog = [x for x in sources if "recog_error" in data[x][0] and data[x][0]["recog_error"].notna().any()]
+    if recog:
+        lines += ["", "Recognition error of the estimating sources (per episode the mean over steps of the mean "
+                  "|phi_hat - phi| over the step's valid pairs; chance, always 0.5: 0.25):", "",
+                  "| neighbour SVOs | recognition error |", "|---|---|"]
+        for x in recog:
+            e = bootstrap_mean(data[x][0]["recog_error"].dropna().to_numpy(), resamples, seed)
+            numbers["sources"][x]["recog_error"] = e
+            lines.append(f"| `{x}` | {e[0]:.4f} [{e[1]:.4f}, {e[2]:.4f}] |")
+
+    window_steps = window / decision_dt
+    lines += ["", f"Behaviour by the agent's own SVO (per-agent rows). Yielding: of two agents on different routes "
+              f"that pass the same conflict point within {window:g} s, the share where the lower-SVO agent passes "
+              "first (50 % = no order; intervals resample episodes).", "",
+              "| neighbour SVOs | " + " | ".join(f"speed {b}" for b in _bin_names()) + " | speed gap top - bottom bin | "
+              "success by bin | lower SVO passes first (%) | contested pairs |",
+              "|---|" + "---|" * (SVO_BINS + 4)]
+    for s in sources:
+        ag = data[s][1]
+        spread = svo_spread(ag, resamples, seed)
+        k, n = yield_counts(ag, window_steps)
+        y = ratio_bootstrap(k, n, resamples, seed)
+        entry = numbers["sources"][s]
+        entry.update(bins=spread["bins"], speed_gap=spread["speed_gap"], lower_svo_first=y, contested_pairs=int(n.sum()))
+        speeds = " | ".join(f"{b['speed']:.1f}" for b in spread["bins"])
+        succ = " ".join(f"{b['success']:.0f}" for b in spread["bins"])
+        yc = "-" if not n.sum() else _fmt(100 * y[0], 100 * y[1], 100 * y[2])
+        lines.append(f"| `{s}` | {speeds} | {_fmt(*spread['speed_gap'], sign=True)} | {succ} | {yc} | {int(n.sum())} |")
+    return "\n".join(lines), numbers
+
+
+def _bin_names() -> list[str]:
+    edges = np.linspace(0.0, 1.0, SVO_BINS + 1)
+    return [f"{edges[k]:.1f}-{edges[k + 1]:.1f}" for k in range(SVO_BINS)]
+
+
+def run_voi(cfg: EnvConfig, checkpoint: str, sources: list[str], episodes: int, seed: int, out: str | Path,
+            device: str = "cpu", from_csv: bool = False, window: float = 3.0, resamples: int = 10_000,
+            progress: bool = True, reuse: bool = False) -> str:
+    if episodes < 1:
+        raise ConfigError(f"--episodes {episodes}: need at least 1")
+    if len(set(sources)) != len(sources) or not sources:
+        raise ConfigError(f"--sources {sources}: give each source once (the first is the reference)")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if not from_csv:
+        evaluate_sources(cfg, checkpoint, sources, episodes, seed, out, device, progress, reuse)
+    text, numbers = report(out, sources, cfg.decision_dt, window, resamples, title=str(checkpoint))
+    from .checkpoint import atomic_write_bytes
+
+    atomic_write_bytes(out / "voi.md", (text + "\n").encode())
+    atomic_write_bytes(out / "voi.json", json.dumps(numbers, indent=1).encode())
+    return text

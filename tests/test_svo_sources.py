@@ -1,0 +1,140 @@
+"""SVO sources fill only the neighbour slots; the method decides the ego's; errors name the accepted forms."""
+import numpy as np
+import pandas as pd
+import pytest
+
+from sumo_svo.config import ConfigError, TrainConfig
+from sumo_svo.features import AGENT, BACKGROUND, EGO, SVO_COLUMN
+from sumo_svo.methods import METHODS, get_method, svo_inputs
+from sumo_svo.stats import bootstrap_mean, paired_difference, ratio_bootstrap, seeds_bootstrap
+from sumo_svo.svo_sources import NoiseSource, parse_source
+from sumo_svo.voi import slug, svo_spread, yield_counts
+
+
+def observation(n: int = 3) -> dict:
+    """n observers, 5 slots: ego, two learned agents, a background vehicle, an empty slot."""
+    rng = np.random.default_rng(0)
+    vehicles = np.zeros((n, 5, 10, 7), dtype=np.float32)
+    mask = np.zeros((n, 5, 10), dtype=bool)
+    mask[:, :4] = True
+    vtype = np.tile(np.array([EGO, AGENT, AGENT, BACKGROUND, AGENT], dtype=np.int8), (n, 1))
+    svo = rng.uniform(0.05, 0.95, (n, 3))
+    for s in range(3):
+        vehicles[:, s, :, SVO_COLUMN] = svo[:, s, None]
+    return {"vehicles": vehicles, "vehicles_mask": mask, "vehicle_type": vtype}, svo
+
+
+@pytest.mark.parametrize("spec", ["true", "constant:0.25", "noise", "none"])
+def test_sources_fill_only_learned_neighbour_slots_and_keep_the_ego_true(spec):
+    obs, svo = observation()
+    src = parse_source(spec)
+    src.reset(7)
+    out = svo_inputs(obs, "truesvo", src)
+    assert np.allclose(out[:, 0], np.stack([svo[:, 0], np.ones(3)], 1))  # ego: its own true SVO, known
+    assert not out[:, 3:].any()  # background and empty slots: [0, 0] whatever the source
+    if spec == "true":
+        assert np.allclose(out[:, 1:3, 0], svo[:, 1:3]) and (out[:, 1:3, 1] == 1).all()
+    elif spec == "constant:0.25":
+        assert np.allclose(out[:, 1:3], [0.25, 1.0])
+    elif spec == "noise":
+        assert (out[:, 1:3, 1] == 1).all() and not np.allclose(out[:, 1:3, 0], svo[:, 1:3])
+    else:
+        assert not out[:, 1:3].any()
+
+
+def test_none_gives_the_neighbours_macads_input():
+    obs, _ = observation()
+    assert np.array_equal(svo_inputs(obs, "truesvo", parse_source("none"))[:, 1:], svo_inputs(obs, "macad")[:, 1:])
+    assert not svo_inputs(obs, "macad").any()  # MACAD sees no SVO anywhere, its own included
+
+
+def test_noise_replays_per_seed_and_differs_between_seeds():
+    obs, _ = observation()
+
+    def episode(seed):
+        src = NoiseSource()
+        src.reset(seed)
+        return np.stack([svo_inputs(obs, "truesvo", src) for _ in range(4)])
+
+    a, b, c = episode(3), episode(3), episode(4)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)
+    assert not np.array_equal(a[0], a[1])  # fresh draws every decision
+    assert ((a[..., 1:3, 0] >= 0) & (a[..., 1:3, 0] <= 1)).all()
+
+
+@pytest.mark.parametrize("spec,needle", [("oracle", "unknown neighbour SVO source 'oracle'"),
+                                         ("constant:1.5", "X must be a number in [0, 1]"),
+                                         ("constant:abc", "X must be a number in [0, 1]"),
+                                         ("constant", "unknown neighbour SVO source"),
+                                         ("true:1", "unknown neighbour SVO source")])
+def test_bad_source_specs_name_the_accepted_forms(spec, needle):
+    with pytest.raises(ConfigError) as err:
+        parse_source(spec)
+    assert needle in str(err.value)
+    if "unknown" in needle:
+        assert "constant:X" in str(err.value) and "noise" in str(err.value)
+
+
+def test_registry_rejects_an_unknown_method_with_the_known_ones():
+    with pytest.raises(ConfigError, match="unknown method 'copo2'.*truesvo, macad"):
+        get_method("copo2")
+    with pytest.raises(ConfigError, match="unknown method"):
+        TrainConfig(method="copo2").validate()
+    assert {"truesvo", "macad"} <= set(METHODS)
+
+
+def test_method_rewards_come_from_the_named_terms():
+    terms = {"mixed": np.array([1.0, 2.0]), "own": np.array([3.0, 4.0]), "neighbour_mean": np.array([5.0, 6.0])}
+    assert np.array_equal(get_method("truesvo").reward(terms), terms["mixed"])
+    assert np.array_equal(get_method("macad").reward(terms), terms["own"])
+
+
+def test_paired_bootstrap_covers_a_known_difference_and_excludes_zero():
+    rng = np.random.default_rng(1)
+    base = rng.normal(70, 10, 200)  # episode-to-episode spread much larger than the effect
+    a = base + 3.0 + rng.normal(0, 1, 200)
+    m, lo, hi = paired_difference(a, base, resamples=4000)
+    assert lo < 3.0 < hi and lo > 0
+    _, ulo, uhi = bootstrap_mean(a - base.mean(), resamples=4000)  # unpaired would be much wider
+    assert (hi - lo) < 0.5 * (uhi - ulo)
+    with pytest.raises(ValueError, match="same episodes"):
+        paired_difference(a, base[:-1])
+
+
+def test_seed_bootstrap_widens_with_seed_spread_and_ratio_is_exact():
+    rng = np.random.default_rng(2)
+    same = [rng.normal(50, 5, 100) for _ in range(3)]
+    spread = [rng.normal(mu, 5, 100) for mu in (30, 50, 70)]
+    _, lo1, hi1 = seeds_bootstrap(same, resamples=2000)
+    _, lo2, hi2 = seeds_bootstrap(spread, resamples=2000)
+    assert hi2 - lo2 > 3 * (hi1 - lo1)
+    r, lo, hi = ratio_bootstrap(np.array([1, 2, 3]), np.array([2, 4, 6]), resamples=500)
+    assert r == pytest.approx(0.5) and lo == pytest.approx(0.5) and hi == pytest.approx(0.5)
+
+
+def test_yield_counts_pairs_agents_of_other_routes_within_the_window():
+    agents = pd.DataFrame({
+        "episode": [0, 0, 0, 0, 1, 1],
+        "svo": [0.1, 0.9, 0.5, 0.2, 0.3, 0.8],
+        "route": ["a", "b", "a", "c", "a", "b"],
+        "conflict": ["neck"] * 6,
+        "conflict_step": [10, 12, 11, 40, 20, 18],
+    })
+    k, n = yield_counts(agents, window_steps=4)
+    # episode 0: (0.1 a @10, 0.9 b @12) lower first; (0.5 a @11, 0.9 b @12) lower first; (0.1, 0.5) same route;
+    # the agent at step 40 is out of the window. Episode 1: (0.3 @20, 0.8 @18) higher first.
+    assert list(n) == [2, 1] and list(k) == [2, 0]
+
+
+def test_svo_spread_bins_and_gap():
+    agents = pd.DataFrame({"episode": [0, 0, 1, 1], "svo": [0.05, 0.95, 0.1, 0.9], "success": [1, 1, 1, 0],
+                           "speed": [0.8, 0.6, 0.9, 0.5], "arrived": [1, 0, 1, 0]})
+    out = svo_spread(agents, resamples=200, seed=0)
+    assert out["bins"][0]["speed"] == pytest.approx(85.0) and out["bins"][-1]["speed"] == pytest.approx(55.0)
+    assert out["speed_gap"][0] == pytest.approx(-30.0)
+
+
+def test_source_slugs_are_file_names():
+    assert slug("constant:0.5") == "constant-0.5" and slug("true") == "true"
+    assert slug("recog:runs/x/best.pt") == "recog-x" and slug("recog-mean:a/net.pt") == "recog-mean-net"
