@@ -186,8 +186,10 @@ class EnvConfig:
                 raise ConfigError(f"svo={self.svo!r}: use 'random' or a number in [0, 1]") from None
             if not 0.0 <= value <= 1.0:
                 raise ConfigError(f"svo={self.svo!r}: a fixed SVO must lie in [0, 1]")
+        if self.control_dt <= 0 or self.decision_dt <= 0:
+            raise ConfigError(f"decision_dt={self.decision_dt}, control_dt={self.control_dt}: both must be > 0 [s]")
         steps = self.decision_dt / self.control_dt
-        if self.control_dt <= 0 or abs(steps - round(steps)) > 1e-9:
+        if abs(steps - round(steps)) > 1e-9:
             raise ConfigError(
                 f"decision_dt={self.decision_dt} must be a positive multiple of control_dt={self.control_dt}"
             )
@@ -217,6 +219,8 @@ class EnvConfig:
             raise ConfigError("observation.max_vehicles and observation.history must be >= 1")
         if self.observation.points_per_element < 2:
             raise ConfigError("observation.points_per_element must be >= 2")
+        if len(self.spawn_speed) != 2:
+            raise ConfigError(f"spawn_speed={list(self.spawn_speed)}: give [low, high] in m/s")
         lo, hi = self.spawn_speed
         if not 0 <= lo <= hi <= self.vehicle.max_speed:
             raise ConfigError(f"spawn_speed={self.spawn_speed}: need 0 <= low <= high <= vehicle.max_speed")
@@ -304,7 +308,10 @@ def apply_overrides(config: Any, overrides: list[str]) -> Any:
         fields = {f.name: f for f in dataclasses.fields(target)} if dataclasses.is_dataclass(target) else {}
         if parts[-1] not in fields:
             raise ConfigError(f"override {item!r}: no field {parts[-1]!r} in {type(target).__name__}")
-        setattr(target, parts[-1], _typed(item, path, str(fields[parts[-1]].type), value))
+        declared = str(fields[parts[-1]].type)
+        if declared.replace(" ", "").split("|")[0] == "str" and not isinstance(value, str) and value is not None:
+            value = raw  # a string field takes the text as typed (--set svo=0.3)
+        setattr(target, parts[-1], _typed(item, path, declared, value))
     return config
 
 

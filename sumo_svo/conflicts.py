@@ -11,7 +11,7 @@ An agent *passes* a conflict point in the first step its progress along its glob
 start of that lane; only agents whose route holds the lane contest it. `PassTracker` records that step
 per agent during an episode (an `on_step` hook of `evaluate.run_episode`). Which of two agents on
 different routes that pass within a few seconds of each other went first is the yielding order
-(scripts/svo_value.py).
+(sumo_svo/voi.py).
 """
 from __future__ import annotations
 

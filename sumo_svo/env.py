@@ -89,6 +89,7 @@ class SVOEnv:
     def reset(self, seed: int | None = None, n_agents: int | None = None) -> tuple[dict[str, np.ndarray], dict]:
         """Start an episode: draw the agent count (unless `n_agents` overrides the config for this
         episode), spawn slots, routes and SVOs, restart SUMO."""
+        self._done = True  # until the new episode has started (a failed start leaves no half episode)
         if seed is not None:
             self.np_random, _ = seeding.np_random(seed)
         cfg, sc, rng = self.cfg, self.scenario, self.np_random
@@ -210,7 +211,7 @@ class SVOEnv:
         self.obs = obs  # the latest observation, for policies that are called with the env
         info = {
             "events": {k: getattr(outcome, k) & acting for k in CRASH_KINDS + ("arrived",)} | {"removed_by_sumo": removed},
-            "reward_terms": {k: np.where(acting, v, 0.0) for k, v in parts.items()} | {"neighbour_mean": r_s},
+            "reward_terms": {k: np.where(acting, v, 0.0) for k, v in parts.items()} | {"neighbour_mean": np.where(acting, r_s, 0.0)},
             "neighbour_index": neighbours,
             "progress": outcome.progress,
             "t": self.t,

@@ -14,6 +14,9 @@ class CheckpointCorruptError(CheckpointError):
         super().__init__(f"checkpoint {path} is corrupt: {reason}")
         self.path, self.reason = path, reason
 
+    def __reduce__(self):  # survives pickling (errors of worker processes travel back to the parent)
+        return (type(self), (self.path, self.reason))
+
 
 class IncompatibleCheckpointError(CheckpointError):
     """The checkpoint was made by an incompatible format, package or architecture."""
@@ -31,7 +34,11 @@ class WriteFailedError(OSError):
         reason = getattr(cause, "strerror", None) or str(cause) or type(cause).__name__
         need = f" (it needed {_size(needed_bytes)})" if needed_bytes else ""
         super().__init__(f"cannot write {path}{need}: {reason}; free space on that disk or write elsewhere, then rerun")
-        self.path, self.needed_bytes = path, needed_bytes
+        self.path, self.needed_bytes, self.cause = path, needed_bytes, cause
+
+    def __reduce__(self):
+        return (type(self), (self.path, self.needed_bytes, OSError(getattr(self.cause, "errno", None) or 0,
+                                                                     getattr(self.cause, "strerror", None) or str(self.cause))))
 
 
 def _size(n: int) -> str:

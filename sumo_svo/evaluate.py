@@ -87,12 +87,12 @@ def rollout(
 
     nsvo = source_spec(policy)
     meta = run_metadata(config=env.cfg.to_dict(), seed=seed, policy=policy_name, neighbour_svo=nsvo, **(metadata or {}))
-    ep_log = CsvLog(csv_path, EPISODE_COLUMNS, meta) if csv_path else None
-    ag_log = CsvLog(agents_csv_path, AGENT_COLUMNS, meta) if agents_csv_path else None
     source = getattr(policy, "source", None)
     if steps_csv_path and not hasattr(source, "step_rows"):
         raise ConfigError(f"--steps-csv: the neighbour SVO source {source_spec(policy)!r} estimates nothing; "
                           "per-step recognition errors need recog:PATH")
+    ep_log = CsvLog(csv_path, EPISODE_COLUMNS, meta) if csv_path else None
+    ag_log = CsvLog(agents_csv_path, AGENT_COLUMNS, meta) if agents_csv_path else None
     st_log = CsvLog(steps_csv_path, STEP_COLUMNS, meta) if steps_csv_path else None
     rows = []
     passes = PassTracker(scenario_conflicts(env.scenario)) if ag_log else None

@@ -30,7 +30,7 @@ class LearnedPolicy:
                  source: SVOSource | None = None, device: torch.device | str = "cpu"):
         self.policy, self.method, self.deterministic = policy, get_method(method), deterministic
         self.source = source or self.method.source()
-        self.device = torch.device(device)
+        self.device = resolve_device(device) if isinstance(device, str) else torch.device(device)
         self.name = self.method.name
 
     def reset(self, seed: int | None) -> None:
@@ -60,6 +60,13 @@ def load_policy(path: str | Path, device: str = "cpu", env=None) -> tuple[Decisi
     state, manifest = ckpt.load(Path(path))
     cfg = TrainConfig.from_saved(manifest["config"])
     cfg.device = device
+    mine, theirs = env.cfg, cfg.env
+    for what, a, b in (("observation", mine.observation, theirs.observation), ("vehicle", mine.vehicle, theirs.vehicle),
+                       ("decision_dt", mine.decision_dt, theirs.decision_dt)):
+        if a != b:
+            raise ckpt.IncompatibleCheckpointError(
+                f"{path} was trained with {what} {b}, this environment has {a}: evaluate it with the settings it was "
+                "trained with (--set)")
     table = {k: torch.as_tensor(v) for k, v in env.features.static_table().items()}
     policy = DecisionPolicy(cfg.model, table, cfg.env.observation.perception_range).to(resolve_device(device))
     try:

@@ -46,11 +46,15 @@ class MetricsWriteError(WriteFailedError):
     """A metrics row could not be written (disk full, read-only, ...), or a file cannot be appended to."""
 
     def __init__(self, message: str, path: Path, needed_bytes: int | None = None, cause: BaseException | None = None):
+        self.message = message
         if cause is not None:
             super().__init__(path, needed_bytes, cause)
         else:
             OSError.__init__(self, f"{message}: {path}")
-            self.path, self.needed_bytes = path, needed_bytes
+            self.path, self.needed_bytes, self.cause = path, needed_bytes, None
+
+    def __reduce__(self):
+        return (type(self), (self.message, self.path, self.needed_bytes, self.cause))
 
 
 def git_commit() -> str:

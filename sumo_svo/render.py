@@ -68,8 +68,8 @@ def draw_frame(ax, scenario, rec: dict, t: int, cfg) -> None:
 
 
 def render_state(env: SVOEnv, width_px: int = 960) -> np.ndarray:
-    """The environment as it is now, drawn top-down: (H, W, 3) uint8 (agents coloured by SVO, their
-    trajectories over the history window, background vehicles grey)."""
+    """The environment as it is now, drawn top-down: (H, W, 3) uint8 (lanes, agents coloured by SVO,
+    background vehicles grey)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg  # off-screen, whatever pyplot's backend
     from matplotlib.figure import Figure
 

@@ -67,10 +67,16 @@ class TraciConnection:
         import io
         import subprocess
 
+        self.close()  # a connection of an earlier (or dead) simulation would block this label
         port = self._traci.getFreeSocketPort()
         proc = subprocess.Popen(args + ["--remote-port", str(port)], stdout=subprocess.DEVNULL)
-        with contextlib.redirect_stdout(io.StringIO()):  # traci prints every retry
-            self.conn = self._traci.connect(port, numRetries=1000, proc=proc, waitBetweenRetries=0.02, label=self.label)
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):  # traci prints every retry
+                self.conn = self._traci.connect(port, numRetries=1000, proc=proc, waitBetweenRetries=0.02, label=self.label)
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
         self.vehicle, self.simulation = self.conn.vehicle, self.conn.simulation
 
     def simulationStep(self) -> None:
@@ -78,8 +84,16 @@ class TraciConnection:
 
     def close(self) -> None:
         if self.conn is not None:
-            self.conn.close()
+            try:
+                self.conn.close()
+            except Exception:  # noqa: BLE001 - a dead SUMO: the label is freed below all the same
+                pass
             self.conn = None
+        if self._traci.connection.has(self.label):
+            try:
+                self._traci.connection.get(self.label).close()
+            except Exception:  # noqa: BLE001
+                pass
 
 
 def is_missing(xy: tuple[float, float] | np.ndarray) -> bool:
@@ -228,6 +242,10 @@ class SumoBridge:
         self._background = set()
 
     def close_simulation(self) -> None:
+        if isinstance(self.api, TraciConnection):  # also after SUMO died: free the connection and its label
+            self.api.close()
+            self._running = False
+            return
         if self._running and self.api is not None:
             # (a traci connection object is kept for the next start; it reconnects under the same label)
             try:

@@ -36,8 +36,9 @@ def slug(source: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "-", f"{prefix}-{arg}" if arg else prefix)
 
 
-def _done(out: Path, spec: str, checkpoint: str, episodes: int, seed: int) -> bool:
-    """The CSVs of `spec` in `out` already hold this evaluation (same checkpoint, seeds and count)."""
+def _done(out: Path, spec: str, checkpoint: str, episodes: int, seed: int, cfg: EnvConfig) -> bool:
+    """The CSVs of `spec` in `out` already hold this evaluation (same checkpoint, environment config,
+    seeds and count, and a complete agents CSV)."""
     from .metrics import read_metadata, read_rows
 
     ep, ag = out / f"eval-{slug(spec)}.csv", out / f"agents-{slug(spec)}.csv"
@@ -45,8 +46,10 @@ def _done(out: Path, spec: str, checkpoint: str, episodes: int, seed: int) -> bo
         return False
     meta, rows = read_metadata(ep), read_rows(ep)
     same = meta.get("checkpoint_sha256") == _sha(checkpoint) if "checkpoint_sha256" in meta else meta.get("checkpoint") == str(checkpoint)
-    return (same and meta.get("neighbour_svo") == spec
-            and [int(r["seed"]) for r in rows] == list(range(seed, seed + episodes)))
+    agents = read_rows(ag)
+    return (same and meta.get("neighbour_svo") == spec and meta.get("config") == cfg.to_dict()
+            and [int(r["seed"]) for r in rows] == list(range(seed, seed + episodes))
+            and {int(r["episode"]) for r in agents} == set(range(episodes)))
 
 
 def _sha(path) -> str:
@@ -65,7 +68,7 @@ def evaluate_sources(cfg: EnvConfig, checkpoint: str, sources: list[str], episod
     from .svo_sources import parse_source
 
     parsed = [parse_source(s) for s in sources]  # every spec checked before SUMO starts
-    todo = [(spec, src) for spec, src in zip(sources, parsed) if not (reuse and _done(out, spec, checkpoint, episodes, seed))]
+    todo = [(spec, src) for spec, src in zip(sources, parsed) if not (reuse and _done(out, spec, checkpoint, episodes, seed, cfg))]
     if not todo:
         return
     env = SVOEnv(cfg)
@@ -220,8 +223,14 @@ def run_voi(cfg: EnvConfig, checkpoint: str, sources: list[str], episodes: int, 
             progress: bool = True, reuse: bool = False) -> str:
     if episodes < 1:
         raise ConfigError(f"--episodes {episodes}: need at least 1")
+    if resamples < 100:
+        raise ConfigError(f"--resamples {resamples}: need at least 100 for a 95 % interval")
     if len(set(sources)) != len(sources) or not sources:
         raise ConfigError(f"--sources {sources}: give each source once (the first is the reference)")
+    slugs = [slug(x) for x in sources]
+    if len(set(slugs)) != len(slugs):
+        raise ConfigError(f"--sources {sources}: two of them would share the file names {slugs}; evaluate them "
+                          "into different --out folders (or give the checkpoints distinct folder names)")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if not from_csv:

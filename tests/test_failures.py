@@ -133,3 +133,24 @@ def test_validate_never_changes_the_callers_config():
     with pytest.raises(ConfigError, match=r"unknown environment option\(s\) \['hoizon'\]"):
         SVOEnv(mine, hoizon=7)
     assert np.isfinite(resolved.decision_dt)
+
+
+def test_errors_survive_pickling_from_worker_processes():
+    import pickle
+
+    from sumo_svo.errors import CheckpointCorruptError
+
+    w = pickle.loads(pickle.dumps(WriteFailedError("/x/y", 123, OSError(errno.ENOSPC, "No space left on device"))))
+    assert "cannot write /x/y (it needed 123 bytes): No space left" in str(w)
+    c = pickle.loads(pickle.dumps(CheckpointCorruptError("/a.pt", "SHA-256 differs")))
+    assert str(c) == "checkpoint /a.pt is corrupt: SHA-256 differs"
+    m = pickle.loads(pickle.dumps(MetricsWriteError("cannot write", "/m.csv")))
+    assert "cannot write" in str(m)
+
+
+def test_string_fields_take_the_text_as_typed():
+    assert apply_overrides(EnvConfig(), ["svo=0.3"]).svo == "0.3"
+    with pytest.raises(ConfigError, match="decision_dt=0.25, control_dt=0"):
+        apply_overrides(EnvConfig(), ["control_dt=0"]).validate()
+    with pytest.raises(ConfigError, match=r"spawn_speed=\[1.0\]: give \[low, high\]"):
+        apply_overrides(EnvConfig(), ["spawn_speed=[1]"]).validate()

@@ -168,3 +168,15 @@ def test_bad_checkpoint_on_the_command_line(tmp_path):
     # No machine has a 100th CUDA device: refused here with or without CUDA ("not available" / "only N devices").
     proc = cli("train", "--device", "cuda:99", "--steps", "1", "--out", str(tmp_path / "r"))
     assert proc.returncode == 2 and "CUDA" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_every_checkpoint_boundary_writes_a_checkpoint_with_evaluations_on(tmp_path):
+    # An evaluation between training episodes must not hide the training episode's length from the
+    # checkpoint test (it reused env.t, the last evaluation episode's).
+    cfg = tiny_config(150)
+    cfg.eval_every, cfg.checkpoint_every, cfg.eval_episodes = 25, 25, 1
+    Trainer(cfg, tmp_path / "r", progress=False).run()
+    steps = sorted(int(p.stem.split("-")[1]) for p in (tmp_path / "r").glob("ckpt-*.pt"))
+    assert len(steps) == 3 and steps[-1] == 150  # the last 3 are kept
+    crossings = {s // 25 for s in steps[:-1]}
+    assert len(crossings) == 2 and max(crossings) >= 4  # consecutive boundaries, none skipped

@@ -29,18 +29,20 @@ _WORKER: dict = {}
 
 
 def _setup(env_cfg: dict, checkpoint: str, stochastic: bool, threads: int) -> None:
-    """Per process: one environment (libsumo holds one simulation per process) and the decision policy."""
-    import torch
+    """Per process: one environment (libsumo holds one simulation per process) and the decision policy.
+    An error is kept and raised by the first chunk (a failing pool initializer would respawn forever)."""
+    try:
+        import torch
 
-    from ..env import SVOEnv
-    from ..learned import LearnedPolicy, load_policy
+        from ..env import SVOEnv
+        from ..learned import LearnedPolicy, load_policy
 
-    torch.set_num_threads(max(threads, 1))
-    env = SVOEnv(EnvConfig.from_dict(env_cfg))
-    net, cfg = load_policy(checkpoint, "cpu", env)
-    if cfg.env.observation != env.cfg.observation:
-        raise ConfigError(f"{checkpoint} was trained with other observation sizes than the collection uses")
-    _WORKER.update(env=env, policy=LearnedPolicy(net, cfg.method, deterministic=not stochastic))
+        torch.set_num_threads(max(threads, 1))
+        env = SVOEnv(EnvConfig.from_dict(env_cfg))
+        net, cfg = load_policy(checkpoint, "cpu", env)
+        _WORKER.update(env=env, policy=LearnedPolicy(net, cfg.method, deterministic=not stochastic))
+    except Exception as exc:  # noqa: BLE001 - re-raised in _run_chunk, in the parent's view
+        _WORKER["error"] = exc
 
 
 def episode_samples(env, policy, seed: int, episode: int) -> dict[str, np.ndarray]:
@@ -75,6 +77,8 @@ def episode_samples(env, policy, seed: int, episode: int) -> dict[str, np.ndarra
 
 def _run_chunk(job: tuple[int, int, int, str]) -> dict:
     chunk, per_chunk, seed, folder = job
+    if "error" in _WORKER:
+        raise _WORKER["error"]
     env, policy = _WORKER["env"], _WORKER["policy"]
     parts = [episode_samples(env, policy, seed + k, k) for k in range(chunk * per_chunk, (chunk + 1) * per_chunk)]
     arrays = {k: np.concatenate([p[k] for p in parts]) for k in FIELDS}
@@ -93,6 +97,8 @@ def _finished_chunk(folder: Path, chunk: int) -> dict | None:
     if not meta.exists():
         return None
     info = json.loads(meta.read_text())
+    if info.get("cut"):  # cut to an earlier --samples: its episodes' tail is missing, so run it again
+        return None
     shard = folder / info["file"]
     if not shard.exists() or file_sha256(shard) != info["sha256"]:
         return None
@@ -118,6 +124,9 @@ def collect(checkpoint: str | Path, scenario: str, samples: int, out: str | Path
     env_cfg = train_cfg.env
     env_cfg.scenario, env_cfg.n_agents, env_cfg.svo, env_cfg.gui = scenario, None, "random", False
     env_cfg = apply_overrides(env_cfg, env_overrides or []).validate()
+    if env_cfg.observation != train_cfg.env.observation:
+        raise ConfigError(f"{checkpoint} was trained with other observation sizes than the collection would use "
+                          "(--set observation.*): collect with the policy's own")
     decision_sha = file_sha256(checkpoint)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

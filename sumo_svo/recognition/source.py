@@ -80,7 +80,7 @@ class RecognitionSource:
         est = self.estimate(env, rows)
         who = env.neighbour_index[rows]  # (n, V) agent index behind each slot, -1 for none / background
         if self.accumulate:
-            if self._sum is None or self._sum.shape[0] != env.n:
+            if self._sum is None or self._sum.shape[0] != env.n or env.t == 0:
                 self._sum = np.zeros((env.n, env.n))
                 self._count = np.zeros((env.n, env.n))
             obs_i, slot_k = np.nonzero(slots)
@@ -90,6 +90,8 @@ class RecognitionSource:
             est = est.copy()
             est[obs_i, slot_k] = self._sum[observer, target] / self._count[observer, target]
         fill_known(svo_in, slots, est)
+        if env.t == 0:
+            self.steps = []  # a new episode, even for a caller that did not reset() the source
         if slots.any():
             truth = env.svo[np.where(slots, who, 0)]
             err = np.abs(est - truth)[slots]

@@ -29,7 +29,10 @@ def resolve_device(name: str) -> torch.device:
     if name == "cuda" or name.startswith("cuda:"):
         if not torch.cuda.is_available():
             raise DeviceError(f"device={name!r}: CUDA requested but torch.cuda.is_available() is False; use --device cpu or auto")
-        index = int(name.split(":")[1]) if ":" in name else 0
+        suffix = name.split(":", 1)[1] if ":" in name else "0"
+        if not suffix.isdigit():
+            raise DeviceError(f"device={name!r}: use cuda:N with N a device index")
+        index = int(suffix)
         if index >= torch.cuda.device_count():
             raise DeviceError(f"device={name!r}: only {torch.cuda.device_count()} CUDA device(s) here")
         return torch.device(name)

@@ -238,17 +238,19 @@ class Trainer:
         memory was not saved (a resume then refills it, not exactly), the temp files go, and the write
         error is raised."""
         name = name or f"ckpt-{self.step:09d}.pt"
-        path = self._write_checkpoint(name, buffer_saved=False, note="not saved" if with_buffer and self.cfg.save_buffer else "not kept")
-        if with_buffer and self.cfg.save_buffer:
-            try:
-                self._save_buffer()
-            except WriteFailedError as exc:
-                self._write_checkpoint(name, buffer_saved=False, note=f"not saved: {exc}")
-                raise
-            path = self._write_checkpoint(name, buffer_saved=True, note="buffer/")
-        return path
+        if not (with_buffer and self.cfg.save_buffer):
+            return self._write_checkpoint(name, buffer_saved=False, note="not kept")
+        # `latest` keeps naming the previous checkpoint (whose replay memory is still buffer/) until this
+        # one is complete, so a kill during the (GB) memory write still resumes exactly from the previous.
+        self._write_checkpoint(name, buffer_saved=False, note="not saved (being written)", point_latest=False)
+        try:
+            self._save_buffer()
+        except WriteFailedError as exc:
+            self._write_checkpoint(name, buffer_saved=False, note=f"not saved: {exc}")
+            raise
+        return self._write_checkpoint(name, buffer_saved=True, note="buffer/")
 
-    def _write_checkpoint(self, name: str, buffer_saved: bool, note: str) -> Path:
+    def _write_checkpoint(self, name: str, buffer_saved: bool, note: str, point_latest: bool = True) -> Path:
         state = {
             "sac": self.sac.state_dict(),
             "step": self.step,
@@ -264,7 +266,7 @@ class Trainer:
         }
         path = ckpt.save(self.out / name, state, self._manifest_meta() | {"replay_memory": note})
         ckpt.load(path)  # verify before pointing `latest` at it
-        if name.startswith("ckpt-"):
+        if name.startswith("ckpt-") and point_latest:
             ckpt.set_latest(self.out, name)
             for old in sorted(self.out.glob("ckpt-*.pt"))[:-KEEP_CHECKPOINTS]:
                 old.unlink(missing_ok=True)
@@ -337,9 +339,10 @@ class Trainer:
                     self._log_episode()
                     self.episode += 1
                     bar.set_postfix(self._postfix(t0, s0, last_eval), refresh=False)
-                    if cfg.eval_every and self.step // cfg.eval_every != (self.step - env.t) // cfg.eval_every:
+                    t = env.t  # this episode's length (evaluation episodes reuse the environment)
+                    if cfg.eval_every and self.step // cfg.eval_every != (self.step - t) // cfg.eval_every:
                         last_eval = self.evaluate()
-                    if self.step // cfg.checkpoint_every != (self.step - env.t) // cfg.checkpoint_every:
+                    if self.step // cfg.checkpoint_every != (self.step - t) // cfg.checkpoint_every:
                         self.save_checkpoint()
                 stopped = stop.requested
                 self.save_checkpoint()
