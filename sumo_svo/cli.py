@@ -195,7 +195,10 @@ def cmd_train_recog(args: argparse.Namespace) -> int:
     cfg = apply_overrides(cfg, args.set).validate()
     trainer = RecognitionTrainer(cfg, args.data, args.out, resume=args.resume, progress=not args.quiet)
     print(f"training the {cfg.model.variant} recognition network on {args.data} for {cfg.updates} updates -> {args.out}", flush=True)
-    print(json.dumps(trainer.run()))
+    try:
+        print(json.dumps(trainer.run()))
+    except KeyboardInterrupt:
+        return 130
     return 0
 
 

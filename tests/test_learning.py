@@ -25,8 +25,12 @@ def test_sac_learns_to_stay_on_a_straight_road(tmp_path):
     cfg = TrainConfig(
         env=EnvConfig(scenario=str(folder), n_agents=1, horizon=32),
         model=ModelConfig(d_vehicle=24, d_svo=8, point_hidden=16, heads=2, head_hidden=64),
-        sac=SACConfig(learning_starts=200, batch_size=64, buffer_size=20_000, lr=1e-3, updates_per_step=2),
-        total_steps=1600, eval_every=0, eval_episodes=10, eval_agents=1, checkpoint_every=10_000, seed=1,
+        # lr 5e-4 (not 1e-3) and one torch thread: with 1e-3 the policy learned the task and then collapsed
+        # before the end of the budget in about half of the runs (final success 0-50 % after 100 % at
+        # 800-1200 decisions), and two threads made the run non-reproducible, so the test passed or failed by
+        # chance. With 5e-4 the final policy succeeded in 90-100 % of episodes for seeds 1-4.
+        sac=SACConfig(learning_starts=200, batch_size=64, buffer_size=20_000, lr=5e-4, updates_per_step=2),
+        total_steps=1600, eval_every=0, eval_episodes=10, eval_agents=1, checkpoint_every=10_000, seed=1, threads=1,
     )
     trainer = Trainer(cfg, tmp_path / "run", progress=False)
     summary = trainer.run()

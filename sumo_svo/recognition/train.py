@@ -242,6 +242,11 @@ class RecognitionTrainer:
                     self._save("latest.pt", full=True)
                     bar.set_postfix(val_mae=f"{mae:.4f}", best=f"{self.best:.4f}", chance=f"{self.baselines['chance_0.5']:.3f}",
                                     sps=f"{rate:.0f}", refresh=False)
+        except KeyboardInterrupt:
+            self._save("latest.pt", full=True)  # Ctrl-C: keep the updates since the last validation
+            print(f"\n[sumo-svo] interrupted at {self.updates} updates; latest.pt written, --resume continues",
+                  file=sys.stderr)
+            raise
         finally:
             bar.close()
             self.log.close()
