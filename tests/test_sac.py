@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import torch
 
-from sumo_svo.config import EnvConfig, ModelConfig, SACConfig, TrainConfig
+from sumo_svo.config import ModelConfig, SACConfig, TrainConfig
 from sumo_svo.rl.buffer import ReplayBuffer, fill_with_random_episodes
 from sumo_svo.rl.sac import SAC, DeviceError, resolve_device
 

@@ -103,18 +103,12 @@ def load_recognition(path: str | Path, device: str = "cpu", static_table: dict |
 class RecognitionTrainer:
     def __init__(self, cfg: RecognitionTrainConfig, data_dir: str | Path, out: str | Path, resume: bool = False,
                  progress: bool = True):
-        from ..rl.trainer import RunLock
+        from ..rl.trainer import locked_setup
 
         self.cfg = cfg.validate()
         self.out = Path(out)
-        self.out.mkdir(parents=True, exist_ok=True)
         self.progress = progress
-        self.lock = RunLock(self.out)
-        try:
-            self._setup(Path(data_dir), resume)
-        except BaseException:
-            self.lock.release()
-            raise
+        self.lock = locked_setup(self.out, lambda: self._setup(Path(data_dir), resume))
 
     def _setup(self, data_dir: Path, resume: bool) -> None:
         from ..config import EnvConfig

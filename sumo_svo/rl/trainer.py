@@ -102,6 +102,19 @@ class RunLock:
         self.path.unlink(missing_ok=True)
 
 
+def locked_setup(folder: Path, setup) -> RunLock:
+    """Create `folder`, lock it for this run and call `setup()`; if setup fails, the lock is released and
+    the error raised. Returns the lock (release it when the run ends)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    lock = RunLock(folder)
+    try:
+        setup()
+    except BaseException:
+        lock.release()
+        raise
+    return lock
+
+
 class StopFlag:
     """Turns SIGINT/SIGTERM into a graceful stop; a second SIGINT raises KeyboardInterrupt."""
 
@@ -129,14 +142,8 @@ class Trainer:
     def __init__(self, cfg: TrainConfig, out: str | Path, resume: bool = False, force: bool = False, progress: bool = True):
         self.cfg = cfg.validate()
         self.out = Path(out)
-        self.out.mkdir(parents=True, exist_ok=True)
         self.progress = progress
-        self.lock = RunLock(self.out)
-        try:
-            self._setup(resume, force)
-        except BaseException:
-            self.lock.release()
-            raise
+        self.lock = locked_setup(self.out, lambda: self._setup(resume, force))
 
     # -------------------------------------------------------------- set-up and resume
     def _setup(self, resume: bool, force: bool) -> None:
