@@ -10,7 +10,8 @@ Prints decisions/s, agent-decisions/s, simulated agent-seconds per wall second, 
 live, 20 with half of them finished at the start (removed, as finished agents are), and 10 agents, so
 that the cost of finished agents shows (proportional = the half-finished step costs what 10 agents do);
 and (d) the same 20-agent step over traci (the backend of a second environment in one process).
-Usage: python scripts/bench_env.py [--episodes 6] [--json out.json]
+The live-agent cases run interleaved `--repeats` times and keep the fastest (this machine is shared).
+Usage: python scripts/bench_env.py [--episodes 6] [--repeats 3] [--json out.json]
 """
 from __future__ import annotations
 
@@ -116,10 +117,16 @@ def rates(r: dict, dt: float) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=6)
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved repeats of the live-agent cases (the fastest is kept)")
     parser.add_argument("--json", help="also write the figures to this JSON file")
     args = parser.parse_args()
     cases = [("bottleneck", 8), ("bottleneck", 20), ("bottleneck", 40), ("merge", 20)]
     results = []
+    # Load (or, on a fresh checkout, compile) the numba kernels before anything is timed.
+    warm = SVOEnv(EnvConfig(scenario="merge", n_agents=2))
+    warm.reset(seed=0)
+    warm.step(np.zeros((2, 2)))
+    warm.close()
     print(f"{'scenario':10s} {'agents':>6s} | {'bare dec/s':>10s} {'env dec/s':>9s} {'env agent-dec/s':>15s} "
           f"{'sim agent-s/s':>13s} {'ms/dec':>7s} | {'(b)/(a) cost':>12s}")
     for scenario, n in cases:
@@ -140,15 +147,24 @@ def main() -> None:
     target = 2000.0
     got = twenty["env"]["sim_agent_seconds_per_s"]
     print(f"target at 20 agents: >= {target:.0f} simulated agent-s per wall s; measured {got:.0f} ({got / target:.2f}x target)")
-    print("\nstep cost against live agents (merge, first 40 decisions of each episode, idm):")
-    live = {
-        "20 agents, all live": live_cost("merge", 20, 0, args.episodes),
-        "20 agents, 10 finished": live_cost("merge", 20, 10, args.episodes),
-        "10 agents, all live": live_cost("merge", 10, 0, args.episodes),
-        "20 agents over traci": live_cost("merge", 20, 0, args.episodes, backend="traci"),
+    print(f"\nstep cost against live agents (merge, first 40 decisions of each episode, idm; fastest of {args.repeats}):")
+    cases = {
+        "20 agents, all live": ("merge", 20, 0, "libsumo"),
+        "20 agents, 10 finished": ("merge", 20, 10, "libsumo"),
+        "10 agents, all live": ("merge", 10, 0, "libsumo"),
+        "20 agents over traci": ("merge", 20, 0, "traci"),
     }
-    for name, r in live.items():
-        print(f"  {name:24s} {r['ms_per_step']:6.3f} ms/step  ({r['mean_live']:.1f} live on average)")
+    # Interleaved repeats, the fastest kept: on a shared machine the minimum is the least disturbed figure.
+    runs: dict[str, list[dict]] = {name: [] for name in cases}
+    for _ in range(args.repeats):
+        for name, (scenario, n, finish, backend) in cases.items():
+            runs[name].append(live_cost(scenario, n, finish, args.episodes, backend=backend))
+    live = {}
+    for name, rs in runs.items():
+        best = min(rs, key=lambda r: r["ms_per_step"])
+        live[name] = best | {"ms_per_step_all": [r["ms_per_step"] for r in rs]}
+        spread = ", ".join(f"{r['ms_per_step']:.3f}" for r in rs)
+        print(f"  {name:24s} {best['ms_per_step']:6.3f} ms/step  ({best['mean_live']:.1f} live on average; repeats {spread})")
     half, ten, full20 = live["20 agents, 10 finished"], live["10 agents, all live"], live["20 agents, all live"]
     print(f"  half finished / 10 agents: {half['ms_per_step'] / ten['ms_per_step']:.2f} (1.00 = finished agents cost nothing); "
           f"half finished / all live: {half['ms_per_step'] / full20['ms_per_step']:.2f}; "

@@ -50,51 +50,24 @@ class AgentDynamics:
     def step(self, target_speed: np.ndarray, target_steer: np.ndarray, dt: float, substeps: int, active: np.ndarray | None = None) -> None:
         """Advance `substeps` control steps of `dt` seconds towards the targets; inactive rows stay put
         (and cost nothing: only the active rows are integrated)."""
+        from . import kernels  # numba loads on the first step, not at import
         cfg = self.cfg
         lr = cfg.wheelbase / 2
         half_ratio = lr / cfg.wheelbase
         rows = np.arange(len(self.poses)) if active is None else np.flatnonzero(active)
         if not len(rows):
             return
-        target_speed, target_steer = np.asarray(target_speed)[rows], np.asarray(target_steer)[rows]
-        x, y, th, v = (self.poses[rows, i] for i in range(4))
-        kd_v, kd_s = cfg.speed_kd != 0.0, cfg.steer_kd != 0.0
-        ki_s = cfg.steer_ki != 0.0
+        # Row-gathered copies, advanced in place by the compiled loop, then written back.
+        x, y, th, v = (np.ascontiguousarray(self.poses[rows, i]) for i in range(4))
         steer = self.steer[rows]
         s_int, s_prev = self._speed_integral[rows], self._speed_prev_error[rows]
         w_int, w_prev = self._steer_integral[rows], self._steer_prev_error[rows]
-        for _ in range(substeps):
-            # Speed PID -> acceleration. Anti-windup by conditional integration: the integral only
-            # grows while the output is not saturated (and is bounded besides).
-            e = target_speed - v
-            grown = np.minimum(np.maximum(s_int + e * dt, -cfg.speed_integral_limit), cfg.speed_integral_limit)
-            u = cfg.speed_kp * e + cfg.speed_ki * grown
-            s_int = np.where(np.abs(u) < cfg.max_accel, grown, s_int)
-            u = cfg.speed_kp * e + cfg.speed_ki * s_int
-            if kd_v:  # no derivative kick in the first control step of an agent (no previous error yet)
-                u += cfg.speed_kd * np.where(np.isnan(s_prev), 0.0, (e - s_prev) / dt)
-                s_prev = e
-            accel = np.minimum(np.maximum(u, -cfg.max_accel), cfg.max_accel)
-            # Steering PID -> steering rate, limited by the actuator.
-            es = target_steer - steer
-            w = cfg.steer_kp * es
-            if ki_s:
-                w_int = w_int + es * dt
-                w += cfg.steer_ki * w_int
-            if kd_s:
-                w += cfg.steer_kd * np.where(np.isnan(w_prev), 0.0, (es - w_prev) / dt)
-                w_prev = es
-            rate = np.minimum(np.maximum(w, -cfg.max_steer_rate), cfg.max_steer_rate)
-            steer = np.minimum(np.maximum(steer + rate * dt, -cfg.max_steer), cfg.max_steer)
-            # Kinematic bicycle, semi-implicit Euler (new speed and steering move the body). No reversing.
-            v = np.maximum(v + accel * dt, 0.0)
-            beta = np.arctan(half_ratio * np.tan(steer))
-            step = v * dt
-            x = x + step * np.cos(th + beta)
-            y = y + step * np.sin(th + beta)
-            th = th + step / lr * np.sin(beta)
+        kernels.pid_bicycle(x, y, th, v, steer, s_int, s_prev, w_int, w_prev,
+                            np.asarray(target_speed, dtype=np.float64)[rows], np.asarray(target_steer, dtype=np.float64)[rows],
+                            float(dt), int(substeps), *map(float, (
+                                lr, half_ratio, cfg.speed_kp, cfg.speed_ki, cfg.speed_kd, cfg.speed_integral_limit,
+                                cfg.max_accel, cfg.steer_kp, cfg.steer_ki, cfg.steer_kd, cfg.max_steer_rate, cfg.max_steer)))
         self.steer[rows] = steer
         self._speed_integral[rows], self._speed_prev_error[rows] = s_int, s_prev
         self._steer_integral[rows], self._steer_prev_error[rows] = w_int, w_prev
-        th = (th + np.pi) % (2 * np.pi) - np.pi
         self.poses[rows] = np.stack([x, y, th, v], axis=1)

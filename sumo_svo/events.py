@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import geometry
 from .config import EventConfig, VehicleConfig
 from .scenario import Scenario
 
@@ -55,28 +54,13 @@ def collisions(
     poses: (N, >=3) centre poses; active: (N,) bool; background: (B, >=3); sumo_pairs: (N,) bool extra
     flags from SUMO's own agent-vs-background collision check.
     """
-    n = len(poses)
-    hit = np.zeros(n, dtype=bool)
+    from . import kernels  # numba loads on the first step, not at import
+    hit = np.zeros(len(poses), dtype=bool)
     idx = np.flatnonzero(active)
-    if len(idx) == 0:
-        return hit
-    boxes = geometry.box_corners(poses[idx, :2], poses[idx, 2], vehicle.length, vehicle.width)
-    # Only pairs closer than a body diagonal can touch: run the exact test on those alone.
-    reach = np.hypot(vehicle.length, vehicle.width)
-    if len(idx) > 1:
-        d = np.linalg.norm(poses[idx, None, :2] - poses[None, idx, :2], axis=-1)
-        i, j = np.nonzero(np.triu(d < reach, k=1))
-        if len(i):
-            over = geometry.box_pairs_overlap(boxes[i], boxes[j])
-            hit[idx[i[over]]] = True
-            hit[idx[j[over]]] = True
-    if len(background):
-        d = np.linalg.norm(poses[idx, None, :2] - background[None, :, :2], axis=-1)
-        i, j = np.nonzero(d < reach)
-        if len(i):
-            bg_boxes = geometry.box_corners(background[j, :2], background[j, 2], vehicle.length, vehicle.width)
-            over = geometry.box_pairs_overlap(boxes[i], bg_boxes)
-            hit[idx[i[over]]] = True
+    if len(idx):
+        bg = np.ascontiguousarray(background[:, :3], dtype=np.float64).reshape(-1, 3)
+        hit[idx] = kernels.box_collisions(np.ascontiguousarray(poses[idx, :3], dtype=np.float64), bg,
+                                          float(vehicle.length), float(vehicle.width))
     if sumo_pairs is not None:
         hit |= sumo_pairs & active
     return hit
@@ -107,19 +91,18 @@ def classify(
 
 def _classify_rows(scenario: Scenario, poses: np.ndarray, route_index: np.ndarray, hit: np.ndarray,
                    vehicle: VehicleConfig, cfg: EventConfig) -> tuple[np.ndarray, ...]:
-    xy, heading = poses[:, :2], poses[:, 2]
-
-    probe = geometry.box_edge_points(xy, heading, vehicle.length * cfg.offroad_box_scale, vehicle.width * cfg.offroad_box_scale)
-    offroad = ~scenario.drivable.lookup(probe).all(axis=1)
+    from . import kernels  # numba loads on the first step, not at import
+    xy, heading = np.ascontiguousarray(poses[:, :2], dtype=np.float64), np.ascontiguousarray(poses[:, 2], dtype=np.float64)
+    d, j = scenario.drivable, scenario.junction
+    scale = cfg.offroad_box_scale / 2
+    offroad = ~kernels.box_inside(d.mask, d.x0, d.y0, d.res, xy, heading, vehicle.length * scale, vehicle.width * scale)
 
     pts, cum, valid, goal = scenario.route_arrays
-    lateral, progress, _ = geometry.project_on_polylines(xy, pts[route_index], cum[route_index], valid[route_index])
+    lateral, progress = kernels.project_rows(xy, route_index.astype(np.int64), pts, cum, valid)
     offroute = lateral > cfg.offroute_distance
 
-    dist, _, _ = geometry.point_segment_distance(xy[:, None, :], scenario.lane_seg_a[None], scenario.lane_seg_b[None])
-    nearest = np.argmin(dist, axis=1)
-    diff = np.abs(geometry.wrap_angle(heading - scenario.lane_seg_heading[nearest]))
-    wrong_lane = (diff > cfg.wrong_lane_angle) & ~scenario.junction.lookup(xy)
+    wrong_lane = kernels.wrong_way(xy, heading, scenario.lane_seg_a, scenario.lane_seg_b, scenario.lane_seg_heading,
+                                   float(cfg.wrong_lane_angle), j.mask, j.x0, j.y0, j.res)
 
     crash = hit | offroad | offroute | wrong_lane
     arrived = (progress >= goal[route_index] - cfg.arrive_distance) & ~crash

@@ -161,28 +161,9 @@ class FeatureBuilder:
         far: (E+1, P, 2) element points with padding moved far away and a last all-far dummy element;
         candidates: (N, C) element indices to consider (the dummy E pads the rows).
         """
-        pts = far[candidates]  # (N, C, P, 2)
-        xy32 = xy.astype(np.float32)
-        dx = pts[..., 0] - xy32[:, None, None, 0]
-        dy = pts[..., 1] - xy32[:, None, None, 1]
-        dx *= dx
-        dy *= dy
-        dx += dy
-        d2 = dx.min(axis=2).astype(np.float64)  # (N, C) squared distance to the nearest point
-        d2[d2 > self.cfg.perception_range**2] = np.inf
-        d2 += candidates * 1e-9  # ties (pieces sharing an end point) go to the lower element index
-        k_eff = min(k, d2.shape[1])
-        if k_eff < d2.shape[1]:
-            part = np.argpartition(d2, k_eff - 1, axis=1)[:, :k_eff]
-        else:
-            part = np.broadcast_to(np.arange(d2.shape[1]), d2.shape)
-        pd = np.take_along_axis(d2, part, axis=1)
-        o = np.argsort(pd, axis=1, kind="stable")
-        order = np.take_along_axis(np.take_along_axis(candidates, part, axis=1), o, axis=1)
-        found = np.take_along_axis(pd, o, axis=1) < np.inf
-        idx = np.full((len(xy), k), -1, dtype=np.int64)
-        idx[:, :k_eff] = np.where(found, order, -1)
-        return idx
+        from . import kernels  # numba loads on the first step, not at import
+        return kernels.nearest_elements(np.ascontiguousarray(xy, dtype=np.float64), far, candidates, k,
+                                        float(self.cfg.perception_range))
 
     def _static_features(self, ego: np.ndarray, idx: np.ndarray, points: np.ndarray, valid: np.ndarray):
         R, P = self.cfg.perception_range, self.cfg.points_per_element
@@ -207,20 +188,23 @@ class FeatureBuilder:
         N, H, V = history.n_agents, cfg.history, cfg.max_vehicles
         S, P = cfg.max_map_elements + cfg.max_route_elements, cfg.points_per_element
         rows = np.flatnonzero(active)
-        eager = {
-            "vehicles": np.zeros((N, V, H, 7), dtype=np.float32),
-            "vehicles_mask": np.zeros((N, V, H), dtype=bool),
-            "vehicle_type": np.full((N, V), EGO, dtype=np.int8),
-            "static_type": np.zeros((N, S), dtype=np.int8),
-            "static_id": np.full((N, S), -1, dtype=np.int32),
-            "static_pose": np.zeros((N, S, 4), dtype=np.float32),
-        }
-        neighbour_index = np.full((N, V), -1, dtype=np.int64)
-        if len(rows):
-            part, nbr = self._build_rows(history, rows, active, svo, route_index[rows])
-            for k, v in part.items():
-                eager[k][rows] = v
-            neighbour_index[rows] = nbr
+        if len(rows) == N:  # every agent active: the rows are the observation
+            eager, neighbour_index = self._build_rows(history, rows, active, svo, route_index)
+        else:
+            eager = {
+                "vehicles": np.zeros((N, V, H, 7), dtype=np.float32),
+                "vehicles_mask": np.zeros((N, V, H), dtype=bool),
+                "vehicle_type": np.full((N, V), EGO, dtype=np.int8),
+                "static_type": np.zeros((N, S), dtype=np.int8),
+                "static_id": np.full((N, S), -1, dtype=np.int32),
+                "static_pose": np.zeros((N, S, 4), dtype=np.float32),
+            }
+            neighbour_index = np.full((N, V), -1, dtype=np.int64)
+            if len(rows):
+                part, nbr = self._build_rows(history, rows, active, svo, route_index[rows])
+                for k, v in part.items():
+                    eager[k][rows] = v
+                neighbour_index[rows] = nbr
         ego = history.poses[rows, -1]
         idx = eager["static_id"][rows].astype(np.int64)
 
@@ -236,6 +220,7 @@ class FeatureBuilder:
     def _build_rows(self, history: VehicleHistory, rows: np.ndarray, active: np.ndarray, svo: np.ndarray,
                     route_index: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
         """The observations of the agents `rows` (n,), all active."""
+        from . import kernels  # numba loads on the first step, not at import
         cfg = self.cfg
         N, H, V = history.n_agents, cfg.history, cfg.max_vehicles
         R = cfg.perception_range
@@ -246,47 +231,28 @@ class FeatureBuilder:
         present[:N] &= active
 
         # Vehicle elements: the ego, then the nearest present vehicles within range.
-        cur = history.poses[:used, -1, :2]
-        d = np.linalg.norm(cur[None, :, :] - ego[:, None, :2], axis=-1)  # (n, used)
-        d = np.where(present[None, :] & (d <= R), d, np.inf)
-        d[np.arange(n), rows] = np.inf
+        cur = np.ascontiguousarray(history.poses[:used, -1, :2])
         k = min(V - 1, used)
-        order = np.argsort(d, axis=1, kind="stable")[:, :k]
-        found = np.take_along_axis(d, order, axis=1) < np.inf
+        nearest = kernels.nearest_vehicles(cur, present, np.ascontiguousarray(ego[:, :2]), rows, float(R), k)
         slots = np.full((n, V), -1, dtype=np.int64)
         slots[:, 0] = rows
-        slots[:, 1 : 1 + k] = np.where(found, order, -1)
-        safe = np.maximum(slots, 0)
-        hist = history.poses[safe]  # (n, V, H, 4)
-        mask = history.valid[safe] & (slots >= 0)[..., None]
-        is_agent = safe < N
+        slots[:, 1 : 1 + k] = nearest
+        is_agent = (slots >= 0) & (slots < N)
         svo_full = np.zeros(used)
         svo_full[:N] = svo
-        vehicles = np.empty((n, V, H, 7), dtype=np.float32)
-        vehicles[..., 0:2] = geometry.to_frame_scaled(hist[..., :2], ego[:, :2], ego[:, 2], R, COORD_CLIP)
-        vehicles[..., 2] = geometry.angle_difference(hist[..., 2], ego[:, None, None, 2]) / np.pi
-        vehicles[..., 3] = np.minimum(hist[..., 3] / self.vehicle.max_speed, COORD_CLIP)
-        vehicles[..., 4] = np.where(is_agent, svo_full[safe], 0.0)[..., None]
-        vehicles[..., 5] = (np.arange(V) / max(V - 1, 1))[None, :, None]
-        vehicles[..., 6] = (np.arange(H) / max(H - 1, 1))[None, None, :]
-        vehicles *= mask[..., None]
+        vehicles, mask = kernels.vehicle_tokens(history.poses, history.valid, slots, np.ascontiguousarray(ego), svo_full, N,
+                                                float(R), COORD_CLIP, float(self.vehicle.max_speed))
         vtype = np.where(is_agent, AGENT, BACKGROUND).astype(np.int8)
         vtype[:, 0] = EGO
         vtype[slots < 0] = EGO
-        neighbour_index = np.where((slots >= 0) & is_agent, slots, -1)
+        neighbour_index = np.where(is_agent, slots, -1)
 
         # Static elements: nearest map pieces, then nearest pieces of the agent's own route.
         map_idx = self._nearest_static(ego[:, :2], self._map_far, self._grid.candidates(ego[:, :2]), cfg.max_map_elements)
         route_idx = self._nearest_static(ego[:, :2], self._route_far, self._route_candidates[route_index], cfg.max_route_elements)
         idx = np.concatenate([map_idx, np.where(route_idx >= 0, route_idx + len(self.map_points), -1)], axis=1)
         static_type = np.where(idx >= 0, self._all_kind[np.maximum(idx, 0)], 0).astype(np.int8)
-        frames = self._frames[np.maximum(idx, 0)]  # (n, S, 3)
-        static_pose = np.empty(idx.shape + (4,), dtype=np.float32)
-        static_pose[..., :2] = geometry.to_frame_scaled(frames[..., :2], ego[:, :2], ego[:, 2], R, COORD_CLIP)
-        rel = geometry.angle_difference(frames[..., 2], ego[:, None, 2])
-        static_pose[..., 2] = np.cos(rel)
-        static_pose[..., 3] = np.sin(rel)
-        static_pose *= (idx >= 0)[..., None]
+        static_pose = kernels.element_poses(self._frames, idx, np.ascontiguousarray(ego), float(R), COORD_CLIP)
         obs = {
             "vehicles": vehicles,
             "vehicles_mask": mask,

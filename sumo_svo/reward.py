@@ -47,10 +47,9 @@ def individual_reward(outcome: Outcome, speed: np.ndarray, cfg: RewardConfig, ve
 
 def neighbour_mask(xy: np.ndarray, active: np.ndarray, distance: float) -> np.ndarray:
     """(N, N) bool: j is a neighbour of i (j != i, both active, within `distance`)."""
-    d = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)
-    mask = (d <= distance) & active[:, None] & active[None, :]
-    np.fill_diagonal(mask, False)
-    return mask
+    from . import kernels  # numba loads on the first step, not at import
+
+    return kernels.neighbours_within(np.ascontiguousarray(xy, dtype=np.float64), np.asarray(active, dtype=bool), float(distance))
 
 
 def svo_mix(

@@ -1,0 +1,132 @@
+"""The compiled kernels agree with the batched numpy definitions in `geometry` (the reference)."""
+import numpy as np
+import pytest
+
+from sumo_svo import geometry, kernels
+from sumo_svo.config import EventConfig, VehicleConfig
+from sumo_svo.scenario import load_scenario
+
+VEH, EV = VehicleConfig(), EventConfig()
+
+
+def poses_near_the_road(scenario, n, seed):
+    rng = np.random.default_rng(seed)
+    pts = np.concatenate([r.points for r in scenario.routes])
+    xy = pts[rng.integers(0, len(pts), n)] + rng.normal(0, 3.0, (n, 2))
+    return np.c_[xy, rng.uniform(-np.pi, np.pi, n), rng.uniform(0, 6, n)]
+
+
+@pytest.mark.sumo
+@pytest.mark.parametrize("name", ["bottleneck", "merge"])
+def test_route_projection_matches_geometry(name):
+    sc = load_scenario(name)
+    poses = poses_near_the_road(sc, 300, 1)
+    route = np.random.default_rng(2).integers(0, len(sc.routes), 300)
+    pts, cum, valid, _ = sc.route_arrays
+    lat, prog = kernels.project_rows(poses[:, :2], route, pts, cum, valid)
+    ref_lat, ref_prog, _ = geometry.project_on_polylines(poses[:, :2], pts[route], cum[route], valid[route])
+    np.testing.assert_allclose(lat, ref_lat, atol=1e-9)
+    np.testing.assert_allclose(prog, ref_prog, atol=1e-9)
+
+
+@pytest.mark.sumo
+@pytest.mark.parametrize("name", ["bottleneck", "merge"])
+def test_nearest_lane_heading_matches_geometry(name):
+    sc = load_scenario(name)
+    xy = poses_near_the_road(sc, 300, 3)[:, :2]
+    dist, _, _ = geometry.point_segment_distance(xy[:, None, :], sc.lane_seg_a[None], sc.lane_seg_b[None])
+    ref = sc.lane_seg_heading[np.argmin(dist, axis=1)]
+    got = kernels.nearest_segment_heading(xy, sc.lane_seg_a, sc.lane_seg_b, sc.lane_seg_heading)
+    np.testing.assert_array_equal(got, ref)
+
+
+@pytest.mark.sumo
+def test_box_inside_matches_the_raster_lookup_of_the_box_points():
+    sc = load_scenario("merge")
+    poses = poses_near_the_road(sc, 500, 4)
+    L, W = VEH.length * EV.offroad_box_scale, VEH.width * EV.offroad_box_scale
+    ref = sc.drivable.lookup(geometry.box_edge_points(poses[:, :2], poses[:, 2], L, W)).all(axis=1)
+    r = sc.drivable
+    got = kernels.box_inside(r.mask, r.x0, r.y0, r.res, poses[:, :2], poses[:, 2], L / 2, W / 2)
+    assert 0.1 < ref.mean() < 0.9  # both outcomes are exercised
+    np.testing.assert_array_equal(got, ref)
+
+
+def test_box_collisions_match_the_pairwise_separating_axis_test():
+    rng = np.random.default_rng(5)
+    for trial in range(20):
+        n, nb = int(rng.integers(1, 25)), int(rng.integers(0, 6))
+        poses = np.c_[rng.uniform(0, 25, (n, 2)), rng.uniform(-np.pi, np.pi, n)]
+        bg = np.c_[rng.uniform(0, 25, (nb, 2)), rng.uniform(-np.pi, np.pi, nb)]
+        boxes = geometry.box_corners(poses[:, :2], poses[:, 2], VEH.length, VEH.width)
+        bg_boxes = geometry.box_corners(bg[:, :2], bg[:, 2], VEH.length, VEH.width)
+        ref = np.zeros(n, dtype=bool)
+        for i in range(n):
+            others = np.concatenate([np.delete(boxes, i, axis=0), bg_boxes])
+            if len(others):
+                ref[i] = geometry.box_pairs_overlap(np.repeat(boxes[i : i + 1], len(others), 0), others).any()
+        got = kernels.box_collisions(poses, bg.reshape(-1, 3), VEH.length, VEH.width)
+        np.testing.assert_array_equal(got, ref, err_msg=f"trial {trial}")
+
+
+def test_nearest_vehicles_is_a_stable_sort_by_distance_within_range():
+    rng = np.random.default_rng(6)
+    cur = rng.uniform(0, 80, (30, 2))
+    cur[7] = cur[3]  # a tie: the lower index comes first
+    present = rng.random(30) < 0.8
+    rows = np.array([0, 3, 11, 25])
+    got = kernels.nearest_vehicles(cur, present, cur[rows], rows, 50.0, 16)
+    for i, r in enumerate(rows):
+        d = np.linalg.norm(cur - cur[r], axis=1)
+        d[~present | (d > 50.0)] = np.inf
+        d[r] = np.inf
+        order = np.argsort(d, kind="stable")[:16]
+        np.testing.assert_array_equal(got[i], np.where(d[order] < np.inf, order, -1))
+
+
+def test_vehicle_tokens_match_the_frame_transform():
+    rng = np.random.default_rng(7)
+    U, H, V, N = 12, 10, 6, 9
+    poses = np.c_[rng.uniform(0, 150, (U * H, 2)), rng.uniform(-np.pi, np.pi, U * H), rng.uniform(0, 14, U * H)].reshape(U, H, 4)
+    valid = rng.random((U, H)) < 0.8
+    slots = rng.integers(-1, U, (4, V))
+    ego = poses[slots[:, 0].clip(0), -1]
+    svo = rng.random(U)
+    tokens, mask = kernels.vehicle_tokens(poses, valid, slots, ego, svo, N, 50.0, 2.0, 6.0)
+    safe = slots.clip(0)
+    hist = poses[safe]
+    ref_mask = valid[safe] & (slots >= 0)[..., None]
+    np.testing.assert_array_equal(mask, ref_mask)
+    m = ref_mask
+    xy = geometry.to_frame_scaled(hist[..., :2], ego[:, :2], ego[:, 2], 50.0, 2.0)
+    np.testing.assert_allclose(tokens[..., :2][m], xy[m], atol=1e-6)
+    heading = geometry.angle_difference(hist[..., 2], ego[:, None, None, 2]) / np.pi
+    np.testing.assert_allclose(tokens[..., 2][m], heading[m], atol=1e-6)
+    np.testing.assert_allclose(tokens[..., 3][m], np.minimum(hist[..., 3] / 6.0, 2.0)[m], atol=1e-6)
+    phi = np.broadcast_to(np.where(safe < N, svo[safe], 0.0)[..., None], m.shape)
+    np.testing.assert_allclose(tokens[..., 4][m], phi[m], atol=1e-6)
+    assert not tokens[~m].any()
+
+
+@pytest.mark.sumo
+def test_wrong_way_matches_the_heading_test_outside_junctions():
+    sc = load_scenario("merge")
+    poses = poses_near_the_road(sc, 400, 8)
+    xy, heading = poses[:, :2], poses[:, 2]
+    dist, _, _ = geometry.point_segment_distance(xy[:, None, :], sc.lane_seg_a[None], sc.lane_seg_b[None])
+    diff = np.abs(geometry.wrap_angle(heading - sc.lane_seg_heading[np.argmin(dist, axis=1)]))
+    ref = (diff > EV.wrong_lane_angle) & ~sc.junction.lookup(xy)
+    j = sc.junction
+    got = kernels.wrong_way(xy, heading, sc.lane_seg_a, sc.lane_seg_b, sc.lane_seg_heading, EV.wrong_lane_angle,
+                            j.mask, j.x0, j.y0, j.res)
+    assert ref.any() and (~ref).any()
+    np.testing.assert_array_equal(got, ref)
+
+
+def test_neighbours_within_matches_the_distance_matrix():
+    rng = np.random.default_rng(9)
+    xy = rng.uniform(0, 60, (25, 2))
+    active = rng.random(25) < 0.7
+    d = np.linalg.norm(xy[:, None] - xy[None], axis=-1)
+    ref = (d <= 15.0) & active[:, None] & active[None, :] & ~np.eye(25, dtype=bool)
+    np.testing.assert_array_equal(kernels.neighbours_within(xy, active, 15.0), ref)
