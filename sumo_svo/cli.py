@@ -15,9 +15,15 @@ from .sim import SumoError
 
 
 def parse_svo(text: str) -> str:
-    """'random', 'fixed:0.3' or '0.3' -> the EnvConfig.svo string."""
+    """'random', 'fixed:0.3', '0.3' or 'choice:0,1' -> the EnvConfig.svo string."""
     value = text.split(":", 1)[1] if text.startswith("fixed:") else text
     if value == "random":
+        return value
+    if value.startswith("choice:"):
+        try:
+            EnvConfig(svo=value).validate()
+        except ConfigError as exc:
+            raise argparse.ArgumentTypeError(f"--svo {text!r}: {exc}") from None
         return value
     try:
         phi = float(value)
@@ -40,7 +46,7 @@ def check_counts(args: argparse.Namespace) -> None:
 def add_env_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default="bottleneck", help="built-in name (bottleneck, merge) or a scenario folder")
     p.add_argument("--agents", type=int, default=20, help="agents per episode; 0 draws 8-20 per episode as in training")
-    p.add_argument("--svo", type=parse_svo, default="random", help="'random' (phi ~ U[0,1] per agent) or 'fixed:PHI'")
+    p.add_argument("--svo", type=parse_svo, default="random", help="'random' (phi ~ U[0,1] per agent), 'fixed:PHI' (every agent), or 'choice:a,b,...' (each agent one of the values)")
     p.add_argument("--background", type=float, default=0.0, help="SUMO background vehicles per hour and route (0 = none)")
     p.add_argument("--gui", action="store_true", help="watch in sumo-gui (through traci; needs a display)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",

@@ -13,6 +13,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 
 class ConfigError(ValueError):
     """A configuration value is invalid; the message names the field and how to fix it."""
@@ -139,7 +141,9 @@ class EnvConfig:
     max_agents: int = 20
     """Largest agent count drawn when n_agents is None; also the size of PettingZoo's possible_agents."""
     svo: str = "random"
-    """"random" draws phi ~ U[0, 1] per agent and episode; a number in [0, 1] gives every agent that SVO."""
+    """"random" draws phi ~ U[0, 1] per agent and episode; a number in [0, 1] gives every agent that SVO;
+    "choice:a,b,..." draws each agent's phi uniformly from the listed values (e.g. "choice:0,1": egoists
+    and altruists only)."""
     decision_dt: float = 0.25
     """Time between decisions [s] (4 Hz, as the authors)."""
     control_dt: float = 0.025
@@ -180,12 +184,7 @@ class EnvConfig:
         if self.n_agents is not None and self.n_agents > self.max_agents:
             self.max_agents = self.n_agents
         if self.svo != "random":
-            try:
-                value = float(self.svo)
-            except ValueError:
-                raise ConfigError(f"svo={self.svo!r}: use 'random' or a number in [0, 1]") from None
-            if not 0.0 <= value <= 1.0:
-                raise ConfigError(f"svo={self.svo!r}: a fixed SVO must lie in [0, 1]")
+            _svo_values(self.svo)  # raises ConfigError naming the forms
         if self.control_dt <= 0 or self.decision_dt <= 0:
             raise ConfigError(f"decision_dt={self.decision_dt}, control_dt={self.control_dt}: both must be > 0 [s]")
         steps = self.decision_dt / self.control_dt
@@ -233,7 +232,22 @@ class EnvConfig:
 
     def fixed_svo(self) -> float | None:
         """The shared SVO when `svo` is fixed, else None."""
-        return None if self.svo == "random" else float(self.svo)
+        if self.svo == "random" or self.svo.startswith("choice:"):
+            return None
+        return float(self.svo)
+
+    def svo_choices(self) -> tuple[float, ...] | None:
+        """The listed values of `svo="choice:..."`, else None."""
+        return _svo_values(self.svo) if self.svo.startswith("choice:") else None
+
+    def draw_svo(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """(n,) SVOs of an episode's agents, drawn as `svo` says."""
+        fixed, choices = self.fixed_svo(), self.svo_choices()
+        if fixed is not None:
+            return np.full(n, fixed)
+        if choices is not None:
+            return np.asarray(choices)[rng.integers(0, len(choices), n)]
+        return rng.uniform(0.0, 1.0, n)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -555,3 +569,18 @@ class TrainConfig:
         if isinstance(reward, dict) and "own_penalty" not in reward:
             data = {**data, "env": {**data["env"], "reward": {**reward, "own_penalty": "mixed"}}}
         return _from_dict(cls, data)
+
+
+def _svo_values(spec: str) -> tuple[float, ...]:
+    """EnvConfig.svo other than "random": a number, or "choice:a,b,...", each in [0, 1]."""
+    forms = "use 'random', a number in [0, 1], or 'choice:a,b,...' with values in [0, 1]"
+    body = spec[len("choice:"):] if spec.startswith("choice:") else spec
+    try:
+        values = tuple(float(v) for v in body.split(","))
+    except ValueError:
+        raise ConfigError(f"svo={spec!r}: {forms}") from None
+    if not values or (len(values) > 1 and not spec.startswith("choice:")):
+        raise ConfigError(f"svo={spec!r}: {forms}")
+    if not all(0.0 <= v <= 1.0 for v in values):
+        raise ConfigError(f"svo={spec!r}: every SVO must lie in [0, 1]")
+    return values

@@ -100,8 +100,7 @@ class SVOEnv:
         n = n_agents if n_agents is not None else int(rng.integers(cfg.min_agents, cfg.max_agents + 1))
         slots = rng.choice(sc.capacity, size=n, replace=False)
         route_index = np.array([sc.spawn_routes[s][int(rng.integers(len(sc.spawn_routes[s])))] for s in slots])
-        fixed = cfg.fixed_svo()
-        svo = np.full(n, fixed) if fixed is not None else rng.uniform(0.0, 1.0, n)
+        svo = cfg.draw_svo(rng, n)
         heading = sc.spawn_heading[slots]
         shift = rng.uniform(-cfg.spawn_jitter, cfg.spawn_jitter, n)
         xy = sc.spawn_xy[slots] + shift[:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=1)

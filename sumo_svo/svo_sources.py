@@ -7,7 +7,8 @@ slots of the learned agents in view (vehicle type AGENT); background vehicles ar
 Sources, by their command-line spelling (`sumo-svo eval --neighbour-svo SPEC`):
 - `true`        the neighbours' true SVOs (what TrueSVO trains with);
 - `constant:X`  X in [0, 1] in every learned-agent slot, known = 1;
-- `noise`       a fresh U[0, 1] per slot and decision from a generator seeded by the episode seed, so an
+- `noise`       a fresh draw per slot and decision from the episode's SVO distribution (U[0, 1]; the listed
+                values under `svo="choice:..."`), from a generator seeded by the episode seed, so an
                 episode replays exactly (known = 1);
 - `none`        `[0, 0]`: the input MACAD sees, "nothing known";
 - `recog:PATH`  estimates of a recognition network (stage 2), registered by `sumo_svo.recognition`.
@@ -91,7 +92,9 @@ class ConstantSource:
 
 
 class NoiseSource:
-    """A fresh U[0, 1] per neighbour slot and decision (known = 1), reproducible from the episode seed."""
+    """A fresh draw per neighbour slot and decision (known = 1), reproducible from the episode seed: from
+    the environment's SVO distribution, U[0, 1] unless its `svo` lists choices (then those values, so the
+    control stays inside what the policy was trained on)."""
 
     spec = "noise"
 
@@ -103,7 +106,12 @@ class NoiseSource:
 
     def fill(self, svo_in: np.ndarray, obs: dict[str, np.ndarray], rows: np.ndarray, env) -> None:
         slots = neighbour_slots(obs)
-        fill_known(svo_in, slots, self.rng.uniform(0.0, 1.0, slots.shape).astype(np.float32))
+        choices = env.cfg.svo_choices() if env is not None else None
+        if choices:
+            values = np.asarray(choices)[self.rng.integers(0, len(choices), slots.shape)]
+        else:
+            values = self.rng.uniform(0.0, 1.0, slots.shape)
+        fill_known(svo_in, slots, values.astype(np.float32))
 
 
 class NoneSource:

@@ -282,3 +282,14 @@ def test_episode_summary_counts(make_env):
     assert s["success"] + s["crash"] + s["removed_by_sumo"] == pytest.approx(1.0)
     assert s["success"] == pytest.approx(a["success"].mean())
     assert 0.0 <= s["speed"] <= 1.0 and s["steps"] == 30
+
+
+def test_choice_svo_reaches_the_agents_and_their_observations():
+    env = SVOEnv(scenario="merge", n_agents=12, svo="choice:0,1")
+    try:
+        obs, info = env.reset(seed=4)
+        assert set(np.unique(info["svo"])) == {0.0, 1.0}
+        ego_svo = obs["vehicles"][:, 0, -1, 4]  # the SVO column of each agent's own slot
+        assert np.array_equal(ego_svo, info["svo"].astype(np.float32))
+    finally:
+        env.close()

@@ -63,6 +63,32 @@ def test_noise_replays_per_seed_and_differs_between_seeds():
     assert ((a[..., 1:3, 0] >= 0) & (a[..., 1:3, 0] <= 1)).all()
 
 
+def test_noise_draws_from_the_listed_choices_of_the_environment():
+    from types import SimpleNamespace
+
+    from sumo_svo.config import EnvConfig
+
+    obs, _ = observation(50)
+    src = NoiseSource()
+    src.reset(1)
+    env = SimpleNamespace(cfg=EnvConfig(svo="choice:0,1").validate())
+    values = svo_inputs(obs, "truesvo", src, env=env)[:, 1:3, 0]
+    assert set(np.unique(values)) == {0.0, 1.0}  # inside the training distribution, both values drawn
+
+
+def test_choice_svo_draws_only_the_listed_values_and_refuses_bad_lists():
+    from sumo_svo.config import EnvConfig
+
+    cfg = EnvConfig(svo="choice:0,0.5,1").validate()
+    phi = cfg.draw_svo(np.random.default_rng(0), 300)
+    assert set(np.unique(phi)) == {0.0, 0.5, 1.0} and cfg.fixed_svo() is None
+    assert EnvConfig().validate().draw_svo(np.random.default_rng(2), 4).tolist() == \
+        np.random.default_rng(2).uniform(0, 1, 4).tolist()  # "random" draws what it always drew
+    for bad in ("choice:", "choice:0,x", "choice:0,2", "0.2,0.4"):
+        with pytest.raises(ConfigError, match="svo="):
+            EnvConfig(svo=bad).validate()
+
+
 @pytest.mark.parametrize("spec,needle", [("oracle", "unknown neighbour SVO source 'oracle'"),
                                          ("constant:1.5", "X must be a number in [0, 1]"),
                                          ("constant:abc", "X must be a number in [0, 1]"),
