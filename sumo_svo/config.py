@@ -214,6 +214,9 @@ class EnvConfig:
             raise ConfigError(f"reward.no_neighbour={self.reward.no_neighbour!r}: use 'self' or 'zero'")
         if self.reward.own_penalty not in ("full", "mixed"):
             raise ConfigError(f"reward.own_penalty={self.reward.own_penalty!r}: use 'full' or 'mixed'")
+        if not self.vehicle.max_speed > 0 or not self.observation.perception_range > 0:
+            raise ConfigError(f"vehicle.max_speed={self.vehicle.max_speed}, observation.perception_range="
+                              f"{self.observation.perception_range}: both must be > 0 (they normalise the features)")
         if self.observation.max_vehicles < 1 or self.observation.history < 1:
             raise ConfigError("observation.max_vehicles and observation.history must be >= 1")
         if self.observation.points_per_element < 2:

@@ -58,7 +58,7 @@ def collisions(
     hit = np.zeros(len(poses), dtype=bool)
     idx = np.flatnonzero(active)
     if len(idx):
-        bg = np.ascontiguousarray(background[:, :3], dtype=np.float64).reshape(-1, 3)
+        bg = np.zeros((0, 3)) if np.size(background) == 0 else np.ascontiguousarray(np.asarray(background)[:, :3], dtype=np.float64)
         hit[idx] = kernels.box_collisions(np.ascontiguousarray(poses[idx, :3], dtype=np.float64), bg,
                                           float(vehicle.length), float(vehicle.width))
     if sumo_pairs is not None:

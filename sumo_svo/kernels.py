@@ -9,9 +9,16 @@ with (tests/test_kernels.py). Only active rows are ever passed in, so finished a
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 
 import numpy as np
-from numba import njit
+
+if not os.access(os.path.dirname(__file__), os.W_OK):
+    # A read-only install: numba keeps its cache under ~/.cache/numba, or here when that is not writable either.
+    os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(tempfile.gettempdir(), "sumo-svo-numba"))
+
+from numba import njit  # noqa: E402
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
@@ -135,24 +142,6 @@ def raster_lookup(mask, x0, y0, res, px, py):
     return mask[iy, ix]
 
 
-@njit(cache=True)
-def box_inside(mask, x0, y0, res, xy, heading, half_length, half_width):
-    """(n,) bool: the 4 corners and 4 edge midpoints of each oriented box lie in the raster."""
-    n = xy.shape[0]
-    out = np.ones(n, dtype=np.bool_)
-    # Corners counter-clockwise from front-left, then the midpoints of the edges between them.
-    lx = (1.0, -1.0, -1.0, 1.0, 0.0, -1.0, 0.0, 1.0)
-    ly = (1.0, 1.0, -1.0, -1.0, 1.0, 0.0, -1.0, 0.0)
-    for i in range(n):
-        c, s = math.cos(heading[i]), math.sin(heading[i])
-        for p in range(8):
-            ox, oy = lx[p] * half_length, ly[p] * half_width
-            if not raster_lookup(mask, x0, y0, res, xy[i, 0] + c * ox - s * oy, xy[i, 1] + s * ox + c * oy):
-                out[i] = False
-                break
-    return out
-
-
 @njit(cache=True, inline="always")
 def _corners(x, y, h, half_length, half_width, out):
     c, s = math.cos(h), math.sin(h)
@@ -161,6 +150,29 @@ def _corners(x, y, h, half_length, half_width, out):
     for p in range(4):
         out[p, 0] = x + c * lx[p] * half_length - s * ly[p] * half_width
         out[p, 1] = y + s * lx[p] * half_length + c * ly[p] * half_width
+
+
+@njit(cache=True)
+def box_inside(mask, x0, y0, res, xy, heading, half_length, half_width):
+    """(n,) bool: the 4 corners and 4 edge midpoints of each oriented box lie in the raster."""
+    n = xy.shape[0]
+    out = np.ones(n, dtype=np.bool_)
+    box = np.empty((4, 2))
+    for i in range(n):
+        # Corners counter-clockwise from front-left, then the midpoints of the edges between them,
+        # computed as geometry.box_edge_points does (the mean of two corners), so that a point on a
+        # cell border falls into the same cell.
+        _corners(xy[i, 0], xy[i, 1], heading[i], half_length, half_width, box)
+        for p in range(8):
+            if p < 4:
+                px, py = box[p, 0], box[p, 1]
+            else:
+                q = (p - 3) % 4
+                px, py = 0.5 * (box[p - 4, 0] + box[q, 0]), 0.5 * (box[p - 4, 1] + box[q, 1])
+            if not raster_lookup(mask, x0, y0, res, px, py):
+                out[i] = False
+                break
+    return out
 
 
 @njit(cache=True)

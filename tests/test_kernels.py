@@ -130,3 +130,105 @@ def test_neighbours_within_matches_the_distance_matrix():
     d = np.linalg.norm(xy[:, None] - xy[None], axis=-1)
     ref = (d <= 15.0) & active[:, None] & active[None, :] & ~np.eye(25, dtype=bool)
     np.testing.assert_array_equal(kernels.neighbours_within(xy, active, 15.0), ref)
+
+
+@pytest.mark.sumo
+def test_box_inside_agrees_at_right_angle_headings_on_a_grid():
+    """Poses on a 0.05 m grid with headings at multiples of pi/2, where cos/sin round to 1e-16 and a box
+    point can sit on a cell border: the midpoints must be computed as geometry does."""
+    sc = load_scenario("bottleneck")
+    r = sc.drivable
+    xs = np.arange(r.x0 + 2, r.x0 + 2 + 60, 0.05)
+    ys = np.arange(-12.0, 12.0, 0.05)
+    gx, gy = np.meshgrid(xs[::7], ys[::3])
+    n = gx.size
+    heading = np.resize(np.array([0.0, np.pi / 2, -np.pi / 2, np.pi, -np.pi]), n)
+    xy = np.c_[gx.ravel(), gy.ravel()]
+    L, W = VEH.length * EV.offroad_box_scale, VEH.width * EV.offroad_box_scale
+    ref = r.lookup(geometry.box_edge_points(xy, heading, L, W)).all(axis=1)
+    got = kernels.box_inside(r.mask, r.x0, r.y0, r.res, xy, heading, L / 2, W / 2)
+    np.testing.assert_array_equal(got, ref)
+
+
+def reference_nearest_elements(xy, far, candidates, k, max_range):
+    """The numpy definition (features.py before the kernel): squared float32 distance to the nearest point,
+    out of range -> inf, ties to the lower element index, k smallest in order."""
+    pts = far[candidates]
+    d2 = ((pts[..., 0] - xy[:, None, None, 0].astype(np.float32)) ** 2
+          + (pts[..., 1] - xy[:, None, None, 1].astype(np.float32)) ** 2).min(axis=2).astype(np.float64)
+    d2[d2 > max_range**2] = np.inf
+    d2 += candidates * 1e-9
+    order = np.argsort(d2, axis=1, kind="stable")[:, :k]
+    found = np.take_along_axis(d2, order, axis=1) < np.inf
+    out = np.full((len(xy), k), -1, dtype=np.int64)
+    kk = min(k, d2.shape[1])
+    out[:, :kk] = np.where(found, np.take_along_axis(candidates, order, axis=1), -1)[:, :kk]
+    return out
+
+
+@pytest.mark.parametrize("k", [0, 1, 5, 40])
+def test_nearest_elements_matches_the_numpy_definition(k):
+    rng = np.random.default_rng(10)
+    E, P = 30, 10
+    far = rng.uniform(0, 200, (E + 1, P, 2)).astype(np.float32)
+    far[E] = 1e9
+    far[3, 5:] = 1e9  # padded points
+    candidates = np.sort(rng.integers(0, E + 1, (12, 20)), axis=1)  # repeats and the dummy E included
+    xy = rng.uniform(0, 200, (12, 2))
+    got = kernels.nearest_elements(xy, far, candidates, k, 50.0)
+    np.testing.assert_array_equal(got, reference_nearest_elements(xy, far, candidates, k, 50.0))
+
+
+def reference_pid_bicycle(state, target_speed, target_steer, dt, substeps, c):
+    """The numpy definition of dynamics.AgentDynamics.step before the kernel (all rows active)."""
+    x, y, th, v, steer, s_int, s_prev, w_int, w_prev = (a.copy() for a in state)
+    lr = c.wheelbase / 2
+    for _ in range(substeps):
+        e = target_speed - v
+        grown = np.minimum(np.maximum(s_int + e * dt, -c.speed_integral_limit), c.speed_integral_limit)
+        u = c.speed_kp * e + c.speed_ki * grown
+        s_int = np.where(np.abs(u) < c.max_accel, grown, s_int)
+        u = c.speed_kp * e + c.speed_ki * s_int
+        if c.speed_kd:
+            u += c.speed_kd * np.where(np.isnan(s_prev), 0.0, (e - s_prev) / dt)
+            s_prev = e
+        accel = np.minimum(np.maximum(u, -c.max_accel), c.max_accel)
+        es = target_steer - steer
+        w = c.steer_kp * es
+        if c.steer_ki:
+            w_int = w_int + es * dt
+            w += c.steer_ki * w_int
+        if c.steer_kd:
+            w += c.steer_kd * np.where(np.isnan(w_prev), 0.0, (es - w_prev) / dt)
+            w_prev = es
+        rate = np.minimum(np.maximum(w, -c.max_steer_rate), c.max_steer_rate)
+        steer = np.minimum(np.maximum(steer + rate * dt, -c.max_steer), c.max_steer)
+        v = np.maximum(v + accel * dt, 0.0)
+        beta = np.arctan(0.5 * np.tan(steer))
+        step = v * dt
+        x, y, th = x + step * np.cos(th + beta), y + step * np.sin(th + beta), th + step / lr * np.sin(beta)
+    return x, y, (th + np.pi) % (2 * np.pi) - np.pi, v, steer
+
+
+@pytest.mark.parametrize("gains", [{}, {"speed_kd": 0.3, "steer_ki": 0.5, "steer_kd": 0.2}])
+def test_pid_bicycle_matches_the_numpy_definition(gains):
+    c = VehicleConfig(**gains)
+    rng = np.random.default_rng(11)
+    n = 15
+    state = [rng.uniform(-50, 50, n), rng.uniform(-50, 50, n), rng.uniform(-3, 3, n), rng.uniform(0, 6, n),
+             rng.uniform(-0.5, 0.5, n), np.zeros(n), np.full(n, np.nan), np.zeros(n), np.full(n, np.nan)]
+    ts, st = rng.uniform(0, 6, n), rng.uniform(-0.7, 0.7, n)
+    ref = reference_pid_bicycle(state, ts, st, 0.025, 10, c)
+    got = [a.copy() for a in state]
+    kernels.pid_bicycle(*got, ts, st, 0.025, 10, c.wheelbase / 2, 0.5, c.speed_kp, c.speed_ki, c.speed_kd,
+                        c.speed_integral_limit, c.max_accel, c.steer_kp, c.steer_ki, c.steer_kd, c.max_steer_rate, c.max_steer)
+    for a, b in zip(got[:5], ref):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+
+
+def test_collisions_accept_an_empty_background_of_any_shape():
+    from sumo_svo.events import collisions
+
+    poses = np.array([[0.0, 0.0, 0.0, 1.0], [3.0, 0.0, 0.0, 1.0], [30.0, 0.0, 0.0, 1.0]])
+    for bg in (np.zeros(0), np.zeros((0, 4))):
+        assert collisions(poses, np.ones(3, dtype=bool), bg, VEH).tolist() == [True, True, False]
