@@ -30,10 +30,11 @@ def main() -> None:
     p.add_argument("--scenario", default="bottleneck")
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=7000)
+    p.add_argument("--svo", default="random", help="the episodes' SVO distribution (EnvConfig.svo: random, 0.3, choice:0,1)")
     p.add_argument("--json")
     args = p.parse_args()
     torch.set_num_threads(1)
-    env = SVOEnv(EnvConfig(scenario=args.scenario, n_agents=20))
+    env = SVOEnv(EnvConfig(scenario=args.scenario, n_agents=20, svo=args.svo))
     ego_g, nbr_g, nbr_sum, known_g = [], [], [], []
     try:
         net, cfg = load_policy(args.checkpoint, "cpu", env)

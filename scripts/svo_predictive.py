@@ -33,8 +33,8 @@ HORIZONS = (4, 8)  # decisions ahead (1 s, 2 s at 0.25 s)
 TARGETS = [f"{k}@{h / 4:g}s" for h in HORIZONS for k in ("dx", "dy", "speed")]
 
 
-def collect(checkpoint: str, scenario: str, episodes: int, seed: int, stride: int):
-    env = SVOEnv(EnvConfig(scenario=scenario, n_agents=20))
+def collect(checkpoint: str, scenario: str, episodes: int, seed: int, stride: int, svo: str = "random"):
+    env = SVOEnv(EnvConfig(scenario=scenario, n_agents=20, svo=svo))
     feats, svo, targets, episode_of = [], [], [], []
     try:
         net, cfg = load_policy(checkpoint, "cpu", env)
@@ -98,10 +98,11 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=5000, help="episode seeds seed .. seed + episodes - 1")
     p.add_argument("--stride", type=int, default=2, help="keep every k-th decision")
     p.add_argument("--epochs", type=int, default=15)
+    p.add_argument("--svo", default="random", help="the episodes' SVO distribution (EnvConfig.svo: random, 0.3, choice:0,1)")
     p.add_argument("--json")
     args = p.parse_args()
     torch.set_num_threads(1)
-    x, svo, y, ep = collect(args.checkpoint, args.scenario, args.episodes, args.seed, args.stride)
+    x, svo, y, ep = collect(args.checkpoint, args.scenario, args.episodes, args.seed, args.stride, args.svo)
     train = ep < int(0.75 * args.episodes)  # split by episode, never by step
     val = ~train
     svo_col = np.repeat(svo[:, None], 8, axis=1)  # a few copies so the input is not drowned by 1,000 others
