@@ -68,22 +68,24 @@ voi: $(STAMP)  ## value of SVO information of $(RUN)/best.pt: true vs constant:0
 # Over training seeds (issue: every claim over more than one training seed).
 SEEDS ?= 0 1 2
 EVAL_SEED ?= 0
+SVO ?= random
+TAG ?= $(if $(filter random,$(SVO)),,-$(subst :,,$(subst $(comma),,$(SVO))))
 comma := ,
 empty :=
 space := $(empty) $(empty)
-seed_csvs = $(subst $(space),$(comma),$(foreach s,$(SEEDS),runs/$(SCENARIO)-$(1)-s$(s)/eval-$(EPISODES).csv))
+seed_csvs = $(subst $(space),$(comma),$(foreach s,$(SEEDS),runs/$(SCENARIO)-$(1)$(TAG)-s$(s)/eval-$(EPISODES).csv))
 
-seeds: $(STAMP)  ## TrueSVO and MACAD on SCENARIO for each of SEEDS: train (or resume), evaluate best.pt on EPISODES paired episodes, TrueSVO's true-vs-noise value of information; then the over-seeds table runs/seeds-SCENARIO.md
+seeds: $(STAMP)  ## TrueSVO and MACAD on SCENARIO for each of SEEDS (SVO=random|choice:0,1): train (or resume), evaluate best.pt on EPISODES paired episodes, TrueSVO's true-vs-noise value of information; then the over-seeds table runs/seeds-SCENARIO$(TAG).md
 	for s in $(SEEDS); do for m in truesvo macad; do \
-	  run=runs/$(SCENARIO)-$$m-s$$s; \
-	  $(VENV)/bin/sumo-svo train --scenario $(SCENARIO) --method $$m --seed $$s --steps $(STEPS) --out $$run --resume $(ARGS) || exit 1; \
-	  test -f $$run/eval-$(EPISODES).csv || $(VENV)/bin/sumo-svo eval --checkpoint $$run/best.pt --scenario $(SCENARIO) \
+	  run=runs/$(SCENARIO)-$$m$(TAG)-s$$s; \
+	  $(VENV)/bin/sumo-svo train --scenario $(SCENARIO) --method $$m --seed $$s --steps $(STEPS) --svo $(SVO) --out $$run --resume $(ARGS) || exit 1; \
+	  test -f $$run/eval-$(EPISODES).csv || $(VENV)/bin/sumo-svo eval --checkpoint $$run/best.pt --scenario $(SCENARIO) --svo $(SVO) \
 	    --episodes $(EPISODES) --agents 20 --seed $(EVAL_SEED) --csv $$run/eval-$(EPISODES).csv --quiet || exit 1; \
-	  if [ $$m = truesvo ]; then $(VENV)/bin/sumo-svo voi --checkpoint $$run/best.pt --scenario $(SCENARIO) --episodes $(EPISODES) \
+	  if [ $$m = truesvo ]; then $(VENV)/bin/sumo-svo voi --checkpoint $$run/best.pt --scenario $(SCENARIO) --svo $(SVO) --episodes $(EPISODES) \
 	    --agents 20 --seed $(EVAL_SEED) --sources true noise --reuse --out $$run/voi --quiet || exit 1; fi; \
 	done; done
 	$(PY) scripts/results_table.py --group truesvo=$(call seed_csvs,truesvo) --group macad=$(call seed_csvs,macad) \
-	  --reference macad --metrics success crash speed | tee runs/seeds-$(SCENARIO).md
+	  --reference macad --metrics success crash speed | tee runs/seeds-$(SCENARIO)$(TAG).md
 
 recog: $(STAMP)  ## stage 2 on SCENARIO from DECISION: collect SAMPLES, train the 3 recognition variants, evaluate Recog vs the controls
 	$(VENV)/bin/sumo-svo collect --checkpoint $(DECISION) --scenario $(SCENARIO) --samples $(SAMPLES) --workers $(WORKERS) --out data/$(SCENARIO)
