@@ -21,33 +21,14 @@ import sys
 import time
 
 import numpy as np
-
-from sumo_svo.config import EnvConfig
-from sumo_svo.env import SVOEnv
-from sumo_svo.policies import IDMPolicy
+from bench_env import live_cost  # scripts/ is on sys.path when this script runs
 
 AGENTS, DECISIONS = 20, 40
 
 
 def ours(episodes: int) -> float:
-    """ms per decision of SVOEnv.step (all 20 agents)."""
-    env = SVOEnv(EnvConfig(scenario="merge", n_agents=AGENTS))
-    policy = IDMPolicy()
-    wall, count = 0.0, 0
-    try:
-        for ep in range(episodes):
-            env.reset(seed=200 + ep)
-            for _ in range(DECISIONS):
-                if env.done:
-                    break
-                actions = policy(env)
-                t = time.perf_counter()
-                env.step(actions)
-                wall += time.perf_counter() - t
-                count += 1
-    finally:
-        env.close()
-    return 1e3 * wall / count
+    """ms per decision of SVOEnv.step (all 20 agents live at the start), as bench_env.py's live-agent case."""
+    return live_cost("merge", AGENTS, 0, episodes, steps=DECISIONS)["ms_per_step"]
 
 
 def highway(episodes: int, frequency: int) -> float:

@@ -276,6 +276,20 @@ def _angle_difference(a, b):
     return d
 
 
+@njit(cache=True, inline="always")
+def _ego_frame(x, y, heading, scale):
+    """The rotation (c, s) divided by scale and the rotated origin of an ego frame (to_frame_scaled)."""
+    c, s = math.cos(heading) / scale, math.sin(heading) / scale
+    return c, s, x * c + y * s, x * -s + y * c
+
+
+@njit(cache=True, inline="always")
+def _in_frame(px, py, frame, bound):
+    """A world point in the ego frame, scaled and clipped to +-bound."""
+    c, s, ox, oy = frame
+    return min(max((px * c + py * s) - ox, -bound), bound), min(max((px * -s + py * c) - oy, -bound), bound)
+
+
 @njit(cache=True)
 def vehicle_tokens(poses, valid, slots, ego, svo, n_agents, scale, bound, max_speed):
     """The "vehicles" features and mask (features.py) of each ego (n, 4) for the vehicle rows `slots`
@@ -288,8 +302,7 @@ def vehicle_tokens(poses, valid, slots, ego, svo, n_agents, scale, bound, max_sp
     mask = np.zeros((n, v_count, h_count), dtype=np.bool_)
     v_den, h_den = max(v_count - 1, 1), max(h_count - 1, 1)
     for i in range(n):
-        c, s = math.cos(ego[i, 2]) / scale, math.sin(ego[i, 2]) / scale
-        ox, oy = ego[i, 0] * c + ego[i, 1] * s, ego[i, 0] * -s + ego[i, 1] * c
+        frame = _ego_frame(ego[i, 0], ego[i, 1], ego[i, 2], scale)
         for m in range(v_count):
             j = slots[i, m]
             if j < 0:
@@ -299,9 +312,7 @@ def vehicle_tokens(poses, valid, slots, ego, svo, n_agents, scale, bound, max_sp
                 if not valid[j, h]:
                     continue
                 mask[i, m, h] = True
-                px, py = poses[j, h, 0], poses[j, h, 1]
-                out[i, m, h, 0] = min(max((px * c + py * s) - ox, -bound), bound)
-                out[i, m, h, 1] = min(max((px * -s + py * c) - oy, -bound), bound)
+                out[i, m, h, 0], out[i, m, h, 1] = _in_frame(poses[j, h, 0], poses[j, h, 1], frame, bound)
                 out[i, m, h, 2] = _angle_difference(poses[j, h, 2], ego[i, 2]) / _PI
                 out[i, m, h, 3] = min(poses[j, h, 3] / max_speed, bound)
                 out[i, m, h, 4] = phi
@@ -317,15 +328,12 @@ def element_poses(frames, idx, ego, scale, bound):
     n, s_count = idx.shape
     out = np.zeros((n, s_count, 4), dtype=np.float32)
     for i in range(n):
-        c, s = math.cos(ego[i, 2]) / scale, math.sin(ego[i, 2]) / scale
-        ox, oy = ego[i, 0] * c + ego[i, 1] * s, ego[i, 0] * -s + ego[i, 1] * c
+        frame = _ego_frame(ego[i, 0], ego[i, 1], ego[i, 2], scale)
         for m in range(s_count):
             e = idx[i, m]
             if e < 0:
                 continue
-            px, py = frames[e, 0], frames[e, 1]
-            out[i, m, 0] = min(max((px * c + py * s) - ox, -bound), bound)
-            out[i, m, 1] = min(max((px * -s + py * c) - oy, -bound), bound)
+            out[i, m, 0], out[i, m, 1] = _in_frame(frames[e, 0], frames[e, 1], frame, bound)
             rel = _angle_difference(frames[e, 2], ego[i, 2])
             out[i, m, 2] = math.cos(rel)
             out[i, m, 3] = math.sin(rel)
