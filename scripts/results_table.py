@@ -67,6 +67,24 @@ def svo_table(paths: list[str], bins: int = 5) -> str:
     return "\n".join(lines)
 
 
+def _training_seed(path: str, index: int) -> str:
+    """The training seed of an evaluation CSV: the `-s<seed>` of its checkpoint's run folder (its
+    metadata), else of the CSV's own path; the position in the group when neither names one."""
+    import re
+
+    from sumo_svo.metrics import read_metadata
+
+    try:
+        checkpoint = str(read_metadata(path).get("checkpoint", ""))
+    except (OSError, ValueError):  # unreadable metadata: the position still names it
+        checkpoint = ""
+    for text in (checkpoint, str(path)):
+        found = re.findall(r"-s(\d+)(?:/|$)", text)
+        if found:
+            return found[-1]
+    return f"#{index}"
+
+
 def seeds_table(groups: list[str], metrics: list[str], reference: str | None = None, resamples: int = 10_000) -> str:
     """--group LABEL=csv,csv,...: per-seed rows and the over-seeds mean with an interval."""
     import numpy as np
@@ -74,11 +92,14 @@ def seeds_table(groups: list[str], metrics: list[str], reference: str | None = N
     from sumo_svo.stats import paired_seeds_difference, seeds_bootstrap
 
     parsed: dict[str, list] = {}
+    names: dict[str, list[str]] = {}
     for g in groups:
         if "=" not in g:
             raise SystemExit(f"--group {g!r}: use LABEL=file.csv,file.csv,...")
         label, files = g.split("=", 1)
-        parsed[label] = [pd.read_csv(f, comment="#") for f in files.split(",") if f]
+        paths = [f for f in files.split(",") if f]
+        parsed[label] = [pd.read_csv(f, comment="#") for f in paths]
+        names[label] = [_training_seed(f, k) for k, f in enumerate(paths)]
     if reference is not None and reference not in parsed:
         raise SystemExit(f"--reference {reference!r}: not one of the groups {list(parsed)}")
     head = ["method", "seeds", "episodes", *[f"{m} (%)" for m in metrics]]
@@ -88,7 +109,7 @@ def seeds_table(groups: list[str], metrics: list[str], reference: str | None = N
     for label, frames in parsed.items():
         for k, df in enumerate(frames):
             cells = [f"{df[m].mean():.1f}" for m in metrics]
-            lines.append("| " + " | ".join([f"{label} (seed {k})", "1", str(len(df)), *cells] + [""] * (len(metrics) if reference else 0)) + " |")
+            lines.append("| " + " | ".join([f"{label} (seed {names[label][k]})", "1", str(len(df)), *cells] + [""] * (len(metrics) if reference else 0)) + " |")
         cells = []
         for m in metrics:
             mean, lo, hi = seeds_bootstrap([df[m].to_numpy() for df in frames], resamples)

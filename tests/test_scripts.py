@@ -57,16 +57,20 @@ def test_seeds_table_gives_each_seed_and_an_interval_over_seeds(tmp_path):
     paths = {}
     for method, base in (("a", 80.0), ("b", 60.0)):
         for s in range(3):
-            p = tmp_path / f"{method}{s}.csv"
+            p = tmp_path / f"{method}-s{s + 5}" / "eval-4.csv"  # a run folder names its training seed
+            p.parent.mkdir()
             pd.DataFrame({"seed": range(4), "success": [base + s] * 4, "speed": [50.0] * 4}).to_csv(p, index=False)
             paths.setdefault(method, []).append(str(p))
     mod = load("results_table")
     text = mod.seeds_table([f"a={','.join(paths['a'])}", f"b={','.join(paths['b'])}"], ["success"], reference="b", resamples=500)
     lines = text.splitlines()
-    assert "| a (seed 2) | 1 | 4 | 82.0 |  |" in lines
+    assert "| a (seed 7) | 1 | 4 | 82.0 |  |" in lines
     mean_a = next(line for line in lines if line.startswith("| **a**"))
     lo, hi = (float(x) for x in re.search(r"81\.0 \[([\d.]+), ([\d.]+)\]", mean_a).groups())
     assert 80.0 <= lo < 81.0 < hi <= 82.0  # the seeds' spread (80, 81, 82) sets the interval
     assert "+20.0 [+20.0, +20.0]" in mean_a  # a - b = 20 in every pairing
     with pytest.raises(SystemExit, match="not one of the groups"):
         mod.seeds_table([f"a={paths['a'][0]}"], ["success"], reference="c")
+    loose = tmp_path / "loose.csv"  # no seed in its path or metadata: its position in the group names it
+    pd.DataFrame({"seed": range(4), "success": [1.0] * 4}).to_csv(loose, index=False)
+    assert "| a (seed #1) | 1 | 4 | 1.0 |" in mod.seeds_table([f"a={paths['a'][0]},{loose}"], ["success"]).splitlines()
