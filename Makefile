@@ -70,6 +70,8 @@ SEEDS ?= 0 1 2
 EVAL_SEED ?= 0
 SVO ?= random
 JOBS ?= 2
+SEED_METHODS ?= truesvo macad
+SEED_REFERENCE ?= $(lastword $(SEED_METHODS))
 TAG ?= $(if $(filter random,$(SVO)),,-$(subst :,,$(subst $(comma),,$(SVO))))
 comma := ,
 empty :=
@@ -77,26 +79,26 @@ space := $(empty) $(empty)
 voi_csvs = $(subst $(space),$(comma),$(foreach s,$(SEEDS),runs/$(SCENARIO)-truesvo$(TAG)-s$(s)/voi/eval-$(1).csv))
 seed_csvs = $(subst $(space),$(comma),$(foreach s,$(SEEDS),runs/$(SCENARIO)-$(1)$(TAG)-s$(s)/eval-$(EPISODES).csv))
 
-seeds: $(STAMP)  ## TrueSVO and MACAD on SCENARIO for each of SEEDS (SVO=random|choice:0,1; JOBS=2 trains the two side by side): train (or resume; a finished checkpoints/<run> is used as is), evaluate best.pt on EPISODES paired episodes, TrueSVO's true-vs-noise value of information; then the over-seeds tables runs/seeds-SCENARIO$(TAG).md
+seeds: $(STAMP)  ## SEED_METHODS (TrueSVO and MACAD) on SCENARIO for each of SEEDS (SVO=random|choice:0,1; JOBS=2 trains them side by side): train (or resume; a finished checkpoints/<run> is used as is), evaluate best.pt on EPISODES paired episodes, TrueSVO's true-vs-noise value of information; then the over-seeds tables runs/seeds-SCENARIO$(TAG).md
 	for s in $(SEEDS); do \
-	  pids=""; for m in truesvo macad; do \
+	  pids=""; for m in $(SEED_METHODS); do \
 	    run=runs/$(SCENARIO)-$$m$(TAG)-s$$s; ck=checkpoints/$(SCENARIO)-$$m$(TAG)-s$$s; \
-	    if [ ! -f $$run/config.json ] && [ -f $$ck/final.pt ]; then echo "$$run: using the finished $$ck"; continue; fi; \
+	    if [ ! -f $$run/config.json ] && [ -f $$ck/best.pt ]; then echo "$$run: using the finished $$ck"; continue; fi; \
 	    cmd="$(VENV)/bin/sumo-svo train --scenario $(SCENARIO) --method $$m --seed $$s --steps $(STEPS) --svo $(SVO) --out $$run --resume $(if $(filter 2,$(JOBS)),--set threads=1) $(ARGS)"; \
 	    if [ "$(JOBS)" = 2 ]; then mkdir -p runs; echo "$$run: training (log $$run.log)"; $$cmd > $$run.log 2>&1 & pids="$$pids $$!"; else $$cmd || exit 1; fi; \
 	  done; \
 	  for p in $$pids; do wait $$p || { echo "a training of seed $$s failed: see runs/*-s$$s.log"; exit 1; }; done; \
-	  for m in truesvo macad; do \
+	  for m in $(SEED_METHODS); do \
 	    run=runs/$(SCENARIO)-$$m$(TAG)-s$$s; ck=checkpoints/$(SCENARIO)-$$m$(TAG)-s$$s; src=$$run; \
-	    if [ ! -f $$run/config.json ] && [ -f $$ck/final.pt ]; then src=$$ck; mkdir -p $$run; fi; \
+	    if [ ! -f $$run/config.json ] && [ -f $$ck/best.pt ]; then src=$$ck; mkdir -p $$run; fi; \
 	    if [ $$m = truesvo ]; then $(VENV)/bin/sumo-svo voi --checkpoint $$src/best.pt --scenario $(SCENARIO) --svo $(SVO) --episodes $(EPISODES) \
 	      --agents 20 --seed $(EVAL_SEED) --sources true noise --reuse --out $$run/voi --quiet || exit 1; \
 	      test -f $$run/eval-$(EPISODES).csv || cp $$run/voi/eval-true.csv $$run/eval-$(EPISODES).csv; fi; \
 	    test -f $$run/eval-$(EPISODES).csv || $(VENV)/bin/sumo-svo eval --checkpoint $$src/best.pt --scenario $(SCENARIO) --svo $(SVO) \
 	      --episodes $(EPISODES) --agents 20 --seed $(EVAL_SEED) --csv $$run/eval-$(EPISODES).csv --quiet || exit 1; \
 	  done; done
-	{ $(PY) scripts/results_table.py --group truesvo=$(call seed_csvs,truesvo) --group macad=$(call seed_csvs,macad) \
-	    --reference macad --metrics success crash speed && echo && \
+	{ $(PY) scripts/results_table.py $(foreach m,$(SEED_METHODS),--group $(m)=$(call seed_csvs,$(m))) \
+	    --reference $(SEED_REFERENCE) --metrics success crash speed && echo && \
 	  $(PY) scripts/results_table.py --group "truesvo, true SVOs=$(call voi_csvs,true)" --group "truesvo, noise=$(call voi_csvs,noise)" \
 	    --reference "truesvo, true SVOs" --metrics success crash speed; } | tee runs/seeds-$(SCENARIO)$(TAG).md
 

@@ -53,6 +53,10 @@ register(Method(
     "truesvo", "SVO-mixed reward R_i; sees its own and its neighbours' true SVOs",
     ego_svo=True, training_source="true", reward=lambda t: t["mixed"]))
 register(Method(
+    "ownsvo", "SVO-mixed reward R_i like truesvo, but sees only its own SVO: the neighbours' slots hold [0, 0] "
+    "(the training-time control for the value of knowing the neighbours' SVOs)",
+    ego_svo=True, training_source="none", reward=lambda t: t["mixed"]))
+register(Method(
     "macad", "selfish: learns from its own r_i (phi = 0); sees no SVO at all ([0, 0] in every slot)",
     ego_svo=False, training_source="none", reward=lambda t: t["own"]))
 

@@ -103,17 +103,26 @@ def test_bad_source_specs_name_the_accepted_forms(spec, needle):
 
 
 def test_registry_rejects_an_unknown_method_with_the_known_ones():
-    with pytest.raises(ConfigError, match="unknown method 'copo2'.*truesvo, macad"):
+    with pytest.raises(ConfigError, match="unknown method 'copo2'.*truesvo, ownsvo, macad"):
         get_method("copo2")
     with pytest.raises(ConfigError, match="unknown method"):
         TrainConfig(method="copo2").validate()
     assert {"truesvo", "macad"} <= set(METHODS)
 
 
+def test_ownsvo_sees_its_own_svo_and_none_of_its_neighbours():
+    obs, svo = observation()
+    out = svo_inputs(obs, "ownsvo")
+    assert np.allclose(out[:, 0], np.stack([svo[:, 0], np.ones(3)], 1))
+    assert np.array_equal(out[:, 1:], svo_inputs(obs, "macad")[:, 1:])  # the neighbours as MACAD sees them
+    assert np.array_equal(out, svo_inputs(obs, "truesvo", parse_source("none")))
+
+
 def test_method_rewards_come_from_the_named_terms():
     terms = {"mixed": np.array([1.0, 2.0]), "own": np.array([3.0, 4.0]), "neighbour_mean": np.array([5.0, 6.0])}
     assert np.array_equal(get_method("truesvo").reward(terms), terms["mixed"])
     assert np.array_equal(get_method("macad").reward(terms), terms["own"])
+    assert np.array_equal(get_method("ownsvo").reward(terms), terms["mixed"])
 
 
 def test_paired_bootstrap_covers_a_known_difference_and_excludes_zero():
