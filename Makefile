@@ -53,7 +53,7 @@ bench: $(STAMP)  ## throughput benchmarks: environment (bare libsumo vs full ste
 	$(PY) scripts/bench_env.py --json docs/results/bench_env.json
 	$(PY) scripts/bench_train.py --json docs/results/bench_train.json
 
-train-bottleneck: $(STAMP)  ## train the decision policy on the bottleneck (METHOD=truesvo|macad STEPS SEED ARGS='--set ...'); resumes an interrupted run
+train-bottleneck: $(STAMP)  ## train the decision policy on the bottleneck (METHOD=truesvo|ownsvo|macad STEPS SEED ARGS='--set ...'); resumes an interrupted run
 	$(VENV)/bin/sumo-svo train --scenario bottleneck --method $(METHOD) --seed $(SEED) --steps $(STEPS) --out runs/bottleneck-$(METHOD)-s$(SEED) --resume $(ARGS)
 
 train-merge: $(STAMP)  ## the same on the merge scenario
@@ -65,42 +65,17 @@ eval: $(STAMP)  ## evaluate $(RUN)/best.pt on SCENARIO: EPISODES episodes at 20 
 voi: $(STAMP)  ## value of SVO information of $(RUN)/best.pt: true vs constant:0.5, noise, none on the same EPISODES seeds -> $(RUN)/voi/
 	$(VENV)/bin/sumo-svo voi --checkpoint $(RUN)/best.pt --scenario $(SCENARIO) --episodes $(EPISODES) --agents 20 --seed $(SEED) --out $(RUN)/voi
 
-# Over training seeds (issue: every claim over more than one training seed).
+# Over training seeds (issue: every claim over more than one training seed): scripts/seeds.py.
 SEEDS ?= 0 1 2
 EVAL_SEED ?= 0
 SVO ?= random
 JOBS ?= 2
 SEED_METHODS ?= truesvo macad
 SEED_REFERENCE ?= $(lastword $(SEED_METHODS))
-TAG ?= $(if $(filter random,$(SVO)),,-$(subst :,,$(subst $(comma),,$(SVO))))
-comma := ,
-empty :=
-space := $(empty) $(empty)
-voi_csvs = $(subst $(space),$(comma),$(foreach s,$(SEEDS),runs/$(SCENARIO)-truesvo$(TAG)-s$(s)/voi/eval-$(1).csv))
-seed_csvs = $(subst $(space),$(comma),$(foreach s,$(SEEDS),runs/$(SCENARIO)-$(1)$(TAG)-s$(s)/eval-$(EPISODES).csv))
 
-seeds: $(STAMP)  ## SEED_METHODS (TrueSVO and MACAD) on SCENARIO for each of SEEDS (SVO=random|choice:0,1; JOBS=2 trains them side by side): train (or resume; a finished checkpoints/<run> is used as is), evaluate best.pt on EPISODES paired episodes, TrueSVO's true-vs-noise value of information; then the over-seeds tables runs/seeds-SCENARIO$(TAG).md
-	for s in $(SEEDS); do \
-	  pids=""; for m in $(SEED_METHODS); do \
-	    run=runs/$(SCENARIO)-$$m$(TAG)-s$$s; ck=checkpoints/$(SCENARIO)-$$m$(TAG)-s$$s; \
-	    if [ ! -f $$run/config.json ] && [ -f $$ck/best.pt ]; then echo "$$run: using the finished $$ck"; continue; fi; \
-	    cmd="$(VENV)/bin/sumo-svo train --scenario $(SCENARIO) --method $$m --seed $$s --steps $(STEPS) --svo $(SVO) --out $$run --resume $(if $(filter 2,$(JOBS)),--set threads=1) $(ARGS)"; \
-	    if [ "$(JOBS)" = 2 ]; then mkdir -p runs; echo "$$run: training (log $$run.log)"; $$cmd > $$run.log 2>&1 & pids="$$pids $$!"; else $$cmd || exit 1; fi; \
-	  done; \
-	  for p in $$pids; do wait $$p || { echo "a training of seed $$s failed: see runs/*-s$$s.log"; exit 1; }; done; \
-	  for m in $(SEED_METHODS); do \
-	    run=runs/$(SCENARIO)-$$m$(TAG)-s$$s; ck=checkpoints/$(SCENARIO)-$$m$(TAG)-s$$s; src=$$run; \
-	    if [ ! -f $$run/config.json ] && [ -f $$ck/best.pt ]; then src=$$ck; mkdir -p $$run; fi; \
-	    if [ $$m = truesvo ]; then $(VENV)/bin/sumo-svo voi --checkpoint $$src/best.pt --scenario $(SCENARIO) --svo $(SVO) --episodes $(EPISODES) \
-	      --agents 20 --seed $(EVAL_SEED) --sources true noise --reuse --out $$run/voi --quiet || exit 1; \
-	      test -f $$run/eval-$(EPISODES).csv || cp $$run/voi/eval-true.csv $$run/eval-$(EPISODES).csv; fi; \
-	    test -f $$run/eval-$(EPISODES).csv || $(VENV)/bin/sumo-svo eval --checkpoint $$src/best.pt --scenario $(SCENARIO) --svo $(SVO) \
-	      --episodes $(EPISODES) --agents 20 --seed $(EVAL_SEED) --csv $$run/eval-$(EPISODES).csv --quiet || exit 1; \
-	  done; done
-	{ $(PY) scripts/results_table.py $(foreach m,$(SEED_METHODS),--group $(m)=$(call seed_csvs,$(m))) \
-	    --reference $(SEED_REFERENCE) --metrics success crash speed && echo && \
-	  $(PY) scripts/results_table.py --group "truesvo, true SVOs=$(call voi_csvs,true)" --group "truesvo, noise=$(call voi_csvs,noise)" \
-	    --reference "truesvo, true SVOs" --metrics success crash speed; } | tee runs/seeds-$(SCENARIO)$(TAG).md
+seeds: $(STAMP)  ## SEED_METHODS (truesvo macad) on SCENARIO for each of SEEDS (SVO=random|choice:0,1; JOBS processes at a time): train or resume (a committed checkpoints/<run> of the same recipe is used as is), evaluate best.pt on EPISODES paired episodes (TrueSVO: true and noise), then the over-seeds tables runs/seeds-SCENARIO[-tag].md
+	$(PY) scripts/seeds.py --scenario $(SCENARIO) --seeds $(SEEDS) --methods $(SEED_METHODS) --reference $(SEED_REFERENCE) \
+	  --steps $(STEPS) --svo $(SVO) --episodes $(EPISODES) --eval-seed $(EVAL_SEED) --jobs $(JOBS) $(ARGS)
 
 recog: $(STAMP)  ## stage 2 on SCENARIO from DECISION: collect SAMPLES, train the 3 recognition variants, evaluate Recog vs the controls
 	$(VENV)/bin/sumo-svo collect --checkpoint $(DECISION) --scenario $(SCENARIO) --samples $(SAMPLES) --workers $(WORKERS) --out data/$(SCENARIO)

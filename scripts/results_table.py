@@ -75,9 +75,10 @@ def _training_seed(path: str, index: int) -> str:
     from sumo_svo.metrics import read_metadata
 
     try:
-        checkpoint = str(read_metadata(path).get("checkpoint", ""))
-    except (OSError, ValueError):  # unreadable metadata: the position still names it
-        checkpoint = ""
+        meta = read_metadata(path)
+    except (OSError, ValueError):  # unreadable metadata: the path or the position still names it
+        meta = {}
+    checkpoint = str(meta.get("checkpoint", "")) if isinstance(meta, dict) else ""
     for text in (checkpoint, str(path)):
         found = re.findall(r"-s(\d+)(?:/|$)", text)
         if found:
@@ -116,6 +117,9 @@ def seeds_table(groups: list[str], metrics: list[str], reference: str | None = N
             cells.append(f"{mean:.1f} [{lo:.1f}, {hi:.1f}]")
         if reference:
             ref = parsed[reference]
+            if label != reference and names[label] != names[reference]:
+                raise SystemExit(f"{label} vs {reference}: seeds {names[label]} against {names[reference]}; "
+                                 "list the same training seeds in the same order (pairs go by position)")
             for m in metrics:
                 if label == reference:
                     cells.append("")

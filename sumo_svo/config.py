@@ -530,6 +530,11 @@ class TrainConfig:
     """Episodes per evaluation, on fixed seeds 10^6 + k, at eval_agents agents (best.pt is selected on
     them: 20-episode evaluations swung by 30 points between neighbouring checkpoints)."""
     eval_agents: int = 20
+    best_min_speed: float = 40.0
+    """best.pt is the evaluation with the highest success among those whose mean speed (% of
+    vehicle.max_speed) is at least this; while none is, the highest success of all. On success alone a
+    policy that barely moves wins: nothing crashes in 25 s at 16 % speed (86.9 % success at 10k
+    decisions on the bottleneck, seed 1). 40 changes none of the seed-0 default selections."""
     checkpoint_every: int = 10_000
     """Decisions between checkpoints (written at the end of the episode that crosses the boundary)."""
     save_buffer: bool = True
@@ -553,6 +558,8 @@ class TrainConfig:
             raise ConfigError(f"sac.update_every={self.sac.update_every} must be >= 1 and sac.alpha_min={self.sac.alpha_min} >= 0")
         if self.sac.batch_size < 1 or self.sac.buffer_size < self.sac.batch_size:
             raise ConfigError("sac.buffer_size must be >= sac.batch_size >= 1")
+        if not 0.0 <= self.best_min_speed <= 100.0:
+            raise ConfigError(f"best_min_speed={self.best_min_speed}: a mean speed in % of max_speed, in [0, 100]")
         if self.total_steps < 1:
             raise ConfigError(f"total_steps={self.total_steps}: need at least 1")
         return self
@@ -567,7 +574,10 @@ class TrainConfig:
     @classmethod
     def from_saved(cls, data: dict[str, Any]) -> "TrainConfig":
         """A run's saved (complete) config, with the meaning it had when saved: options added since
-        take the value that reproduces the old behaviour (`env.reward.own_penalty` -> "mixed")."""
+        take the value that reproduces the old behaviour (`env.reward.own_penalty` -> "mixed",
+        `best_min_speed` -> 0)."""
+        if "best_min_speed" not in data:  # selected on success alone
+            data = {**data, "best_min_speed": 0.0}
         reward = data.get("env", {}).get("reward")
         if isinstance(reward, dict) and "own_penalty" not in reward:
             data = {**data, "env": {**data["env"], "reward": {**reward, "own_penalty": "mixed"}}}

@@ -178,3 +178,25 @@ def test_every_checkpoint_boundary_writes_a_checkpoint_with_evaluations_on(tmp_p
     assert len(steps) == 3 and steps[-1] == 150  # the last 3 are kept
     crossings = {s // 25 for s in steps[:-1]}
     assert len(crossings) == 2 and max(crossings) >= 4  # consecutive boundaries, none skipped
+
+
+def test_best_pt_prefers_a_policy_that_moves_then_success(tmp_path):
+    tr = Trainer(tiny_config(10), tmp_path / "r", progress=False)  # best_min_speed 40 (the default)
+    chosen = []
+    for step, success, speed in [(10, 86.9, 16.1), (20, 90.0, 20.0), (30, 48.8, 51.0), (40, 95.0, 35.0), (50, 60.0, 45.0), (60, 55.0, 80.0)]:
+        tr.step = step
+        if tr.consider_best(success, speed):
+            chosen.append(step)
+    assert chosen == [10, 20, 30, 50]  # a crawler only until something reaches the floor; then success
+    assert json.loads((tmp_path / "r" / "best.json").read_text())["step"] == 50
+    tr.close()
+    # A checkpoint written before best_speed was kept in the state: it is read back from eval.csv at best.pt's step.
+    legacy = Trainer(tiny_config(10), tmp_path / "r", resume=False, force=True, progress=False)
+    blank = dict.fromkeys(legacy.eval_log.columns, 0)
+    for episode, step, speed in [(0, 50, 44.0), (1, 50, 46.0), (0, 60, 99.0)]:
+        legacy.eval_log.write(blank | {"episode": episode, "train_step": step, "speed": speed})
+    assert legacy._logged_best_speed() == 45.0
+    legacy.close()
+    with pytest.raises(ConfigError, match="best_min_speed"):
+        TrainConfig(best_min_speed=120.0).validate()
+    assert TrainConfig.from_saved({"seed": 1}).best_min_speed == 0.0  # saved before the floor: success alone

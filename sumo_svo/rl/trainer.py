@@ -6,7 +6,7 @@ adds the transitions of all live agents to one replay buffer; `updates_per_step`
 
 Outputs in the run folder: `config.json` (the resolved TrainConfig), `train.csv` (one row per
 training episode), `eval.csv` (one row per evaluation episode), `ckpt-<step>.pt` + `.json`
-(checkpoints; the last few are kept), `latest`, `best.pt` (the policy of the best evaluation so far),
+(checkpoints; the last few are kept), `latest`, `best.pt` (the policy of the best evaluation so far: see TrainConfig.best_min_speed),
 `final.pt`, `buffer/` (the replay memory at the last checkpoint, when `save_buffer`).
 
 Interruption: SIGINT/SIGTERM finish the current decision, write a checkpoint, flush the CSVs, close
@@ -34,7 +34,7 @@ from ..config import ConfigError, TrainConfig
 from ..env import SVOEnv
 from ..errors import OutputDirLockedError, WriteFailedError
 from ..evaluate import EPISODE_COLUMNS, episode_row, run_episode
-from ..metrics import CsvLog, run_metadata, truncate_rows
+from ..metrics import CsvLog, read_rows, run_metadata, truncate_rows
 from ..learned import LearnedPolicy
 from ..methods import get_method
 from .batch import to_torch
@@ -50,7 +50,8 @@ KEEP_CHECKPOINTS = 3
 def config_hash(cfg: TrainConfig) -> str:
     """Hash of everything that defines what is learned (budget and bookkeeping excluded)."""
     d = cfg.to_dict()
-    for key in ("total_steps", "eval_every", "eval_episodes", "eval_agents", "checkpoint_every", "device", "threads", "tensorboard"):
+    for key in ("total_steps", "eval_every", "eval_episodes", "eval_agents", "best_min_speed", "checkpoint_every", "device",
+                "threads", "tensorboard"):
         d.pop(key, None)
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -161,6 +162,7 @@ class Trainer:
         self.step = 0
         self.episode = 0
         self.best_success = -1.0
+        self.best_speed = -1.0  # of the evaluation best.pt holds
         self.last_losses: dict[str, float] = {}
         self._replay: tuple[np.ndarray, np.ndarray] | None = None  # an interrupted episode to replay on resume
         self._episode_actions: list[np.ndarray] = []
@@ -214,6 +216,7 @@ class Trainer:
             raise ckpt.IncompatibleCheckpointError(f"{path}: the saved networks do not fit this model config ({exc})") from None
         self.step, self.episode = int(state["step"]), int(state["episode"])
         self.best_success = float(state["best_success"])
+        self.best_speed = float(state["best_speed"]) if "best_speed" in state else self._logged_best_speed()
         self.rng.bit_generator.state = json.loads(state["numpy_rng"])
         torch.set_rng_state(state["torch_rng"])
         buffer_dir = self.out / "buffer"
@@ -263,6 +266,7 @@ class Trainer:
             "step": self.step,
             "episode": self.episode,
             "best_success": self.best_success,
+            "best_speed": self.best_speed,
             "numpy_rng": json.dumps(self.rng.bit_generator.state),
             "torch_rng": torch.get_rng_state(),
             "buffer_step": self.step if buffer_saved else -1,
@@ -314,10 +318,30 @@ class Trainer:
         if self.tb is not None:
             for key in ("success", "crash", "speed"):
                 self.tb.add_scalar(f"eval/{key}", float(np.mean([r[key] for r in rows])), self.step)
-        if success > self.best_success:
-            self.best_success = success
-            self.save_checkpoint("best.pt", with_buffer=False)
+        self.consider_best(success, float(np.mean([r["speed"] for r in rows])))
         return success
+
+    def consider_best(self, success: float, speed: float) -> bool:
+        """Write best.pt when this evaluation (mean success and speed, %) beats best.pt's: one fast enough
+        (best_min_speed) beats one that is not, then the higher success wins."""
+        def key(succ: float, spd: float) -> tuple[bool, float]:
+            return spd >= self.cfg.best_min_speed, succ
+
+        if key(success, speed) <= key(self.best_success, self.best_speed):
+            return False
+        self.best_success, self.best_speed = success, speed
+        self.save_checkpoint("best.pt", with_buffer=False)
+        return True
+
+    def _logged_best_speed(self) -> float:
+        """The mean speed of best.pt's evaluation from eval.csv, for checkpoints written before it was
+        saved in their state (-1 when there is no best.pt yet)."""
+        try:
+            step = int(json.loads((self.out / "best.json").read_text())["step"])
+        except (OSError, ValueError, KeyError):
+            return -1.0
+        speeds = [float(r["speed"]) for r in read_rows(self.out / "eval.csv") if int(r["train_step"]) == step]
+        return float(np.mean(speeds)) if speeds else -1.0
 
     def run(self) -> dict:
         cfg, env, buf, sac = self.cfg, self.env, self.buffer, self.sac
