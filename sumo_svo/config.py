@@ -519,7 +519,8 @@ class TrainConfig:
     sac: SACConfig = field(default_factory=SACConfig)
     method: str = "truesvo"
     """A registered method (sumo_svo.methods.METHODS): "truesvo" (SVO-mixed rewards, its own and its
-    neighbours' true SVOs as inputs) or "macad" (selfish, no SVO inputs)."""
+    neighbours' true SVOs as inputs), "ownsvo" (the same reward, only its own SVO) or "macad" (selfish,
+    no SVO inputs)."""
     seed: int = 0
     """Seeds torch, the action sampler and the training episodes (episode k uses seed + k)."""
     total_steps: int = 100_000
