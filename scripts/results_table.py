@@ -32,19 +32,33 @@ def table(paths: list[str], metrics: list[str], labels: list[str] | None = None)
     return "\n".join(lines)
 
 
-def step_table(paths: list[str], metrics: list[str], labels: list[str] | None = None) -> str:
-    """Training eval.csv files (with a train_step column) -> one row per file and evaluation step."""
+def step_table(paths: list[str], metrics: list[str], labels: list[str] | None = None,
+               best_min_speed: list[float] | None = None) -> str:
+    """Training eval.csv files (with a train_step column) -> one row per file and evaluation step; with
+    best_min_speed, one column per floor marking the evaluation best.pt would hold under it."""
+    from sumo_svo.rl.trainer import best_key
+
     if labels is not None and len(labels) != len(paths):
         raise SystemExit(f"--labels: {len(labels)} labels for {len(paths)} CSV files; give one per file")
-    head = ["run", "decisions", "episodes", *[f"{m} (%)" for m in metrics]]
+    floors = best_min_speed or []
+    head = ["run", "decisions", "episodes", *[f"{m} (%)" for m in metrics], *[f"best.pt at speed >= {f:g}" for f in floors]]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for k, path in enumerate(paths):
         df = pd.read_csv(path, comment="#")
         if "train_step" not in df:
             raise SystemExit(f"{path}: no train_step column; --by-step reads a run's eval.csv")
         name = labels[k] if labels else Path(path).parent.name
-        for step, g in df.groupby("train_step"):
-            cells = [f"{g[m].mean():.1f}" for m in metrics]
+        steps = df.groupby("train_step")
+        means = steps[["success", "speed"]].mean()
+        chosen = []
+        for f in floors:  # the trainer's rule in evaluation order: a later one must be strictly better
+            best = None
+            for step, row in means.iterrows():
+                if best is None or best_key(row["success"], row["speed"], f) > best_key(*means.loc[best], f):
+                    best = step
+            chosen.append(best)
+        for step, g in steps:
+            cells = [f"{g[m].mean():.1f}" for m in metrics] + ["yes" if step == c else "" for c in chosen]
             lines.append("| " + " | ".join([name, f"{step:,}", str(len(g)), *cells]) + " |")
     return "\n".join(lines)
 
@@ -141,6 +155,8 @@ def main() -> None:
     parser.add_argument("--by-svo", action="store_true", help="the CSVs are per-agent CSVs: tabulate by SVO bin")
     parser.add_argument("--by-step", action="store_true",
                         help="the CSVs are runs' eval.csv files: one row per evaluation step (the learning curve)")
+    parser.add_argument("--best-min-speed", type=float, nargs="+", metavar="SPEED",
+                        help="with --by-step: mark the evaluation best.pt would hold under each speed floor (TrainConfig.best_min_speed)")
     parser.add_argument("--metrics", nargs="+", default=["success", "crash", "collision", "offroad", "arrived", "speed"])
     parser.add_argument("--group", action="append", help="LABEL=csv,csv,...: one evaluation CSV per training seed")
     parser.add_argument("--reference", help="with --group: the group the others are compared with (paired)")
@@ -154,7 +170,7 @@ def main() -> None:
     if args.by_svo:
         print(svo_table(args.csv))
     elif args.by_step:
-        print(step_table(args.csv, args.metrics, args.labels))
+        print(step_table(args.csv, args.metrics, args.labels, args.best_min_speed))
     else:
         print(table(args.csv, args.metrics, args.labels))
 

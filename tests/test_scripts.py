@@ -50,6 +50,11 @@ def test_step_table_gives_one_row_per_evaluation(tmp_path):
     mod = load("results_table")
     lines = mod.step_table([str(run / "eval.csv")], ["success", "speed"]).splitlines()
     assert lines[2:] == ["| merge-macad-s0 | 10,000 | 2 | 50.0 | 75.0 |", "| merge-macad-s0 | 20,000 | 1 | 90.0 | 75.0 |"]
+    crawl = pd.DataFrame({"train_step": [1, 2, 3], "success": [90.0, 50.0, 60.0], "speed": [15.0, 45.0, 38.0]})
+    (run / "crawl.csv").write_text("# meta\n" + crawl.to_csv(index=False))
+    marked = mod.step_table([str(run / "crawl.csv")], ["success"], best_min_speed=[0, 40]).splitlines()
+    assert marked[2:] == ["| merge-macad-s0 | 1 | 1 | 90.0 | yes |  |", "| merge-macad-s0 | 2 | 1 | 50.0 |  | yes |",
+                          "| merge-macad-s0 | 3 | 1 | 60.0 |  |  |"]  # 60 % at 38 % speed is under the floor
     (run / "ep.csv").write_text(df.drop(columns="train_step").to_csv(index=False))
     with pytest.raises(SystemExit, match="no train_step column"):
         mod.step_table([str(run / "ep.csv")], ["success"])

@@ -56,6 +56,12 @@ def config_hash(cfg: TrainConfig) -> str:
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
+def best_key(success: float, speed: float, min_speed: float) -> tuple[bool, float]:
+    """The order best.pt follows (TrainConfig.best_min_speed): fast enough first, then success; the
+    first of equal evaluations stays."""
+    return speed >= min_speed, success
+
+
 def _config_diff(saved: dict, now: dict, prefix: str = "") -> dict[str, tuple]:
     """{"env.reward.alive": (saved, now), ...}: the leaves that differ, by dotted path."""
     out: dict[str, tuple] = {}
@@ -324,10 +330,8 @@ class Trainer:
     def consider_best(self, success: float, speed: float) -> bool:
         """Write best.pt when this evaluation (mean success and speed, %) beats best.pt's: one fast enough
         (best_min_speed) beats one that is not, then the higher success wins."""
-        def key(succ: float, spd: float) -> tuple[bool, float]:
-            return spd >= self.cfg.best_min_speed, succ
-
-        if key(success, speed) <= key(self.best_success, self.best_speed):
+        floor = self.cfg.best_min_speed
+        if best_key(success, speed, floor) <= best_key(self.best_success, self.best_speed, floor):
             return False
         self.best_success, self.best_speed = success, speed
         self.save_checkpoint("best.pt", with_buffer=False)
