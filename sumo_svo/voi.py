@@ -47,7 +47,8 @@ def _done(out: Path, spec: str, checkpoint: str, episodes: int, seed: int, cfg: 
     meta, rows = read_metadata(ep), read_rows(ep)
     same = meta.get("checkpoint_sha256") == _sha(checkpoint) if "checkpoint_sha256" in meta else meta.get("checkpoint") == str(checkpoint)
     agents = read_rows(ag)
-    return (same and meta.get("neighbour_svo") == spec and meta.get("config") == cfg.to_dict()
+    config = json.loads(json.dumps(cfg.to_dict()))  # as the metadata holds it (tuples become lists)
+    return (same and meta.get("neighbour_svo") == spec and meta.get("config") == config
             and [int(r["seed"]) for r in rows] == list(range(seed, seed + episodes))
             and {int(r["episode"]) for r in agents} == set(range(episodes)))
 

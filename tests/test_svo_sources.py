@@ -173,3 +173,24 @@ def test_svo_spread_bins_and_gap():
 def test_source_slugs_are_file_names():
     assert slug("constant:0.5") == "constant-0.5" and slug("true") == "true"
     assert slug("recog:runs/x/best.pt") == "recog-x" and slug("recog-mean:a/net.pt") == "recog-mean-net"
+
+
+def test_reuse_recognises_an_evaluation_already_written(tmp_path):
+    # The metadata is JSON: the config's tuples (spawn_speed) come back as lists, and must still compare equal.
+    import json
+
+    from sumo_svo.checkpoint import sha256
+    from sumo_svo.config import EnvConfig
+    from sumo_svo.voi import _done
+
+    cfg = EnvConfig(scenario="bottleneck", n_agents=20)
+    ck = tmp_path / "best.pt"
+    ck.write_bytes(b"weights")
+    meta = {"checkpoint_sha256": sha256(ck), "neighbour_svo": "true", "config": cfg.to_dict()}
+    (tmp_path / "eval-true.csv").write_text("# " + json.dumps(meta) + "\nepisode,seed\n0,5\n1,6\n")
+    (tmp_path / "agents-true.csv").write_text("# {}\nepisode,agent\n0,a\n1,a\n")
+    assert _done(tmp_path, "true", str(ck), 2, 5, cfg)
+    assert not _done(tmp_path, "true", str(ck), 2, 6, cfg)  # other seeds
+    assert not _done(tmp_path, "true", str(ck), 2, 5, EnvConfig(scenario="merge", n_agents=20))
+    ck.write_bytes(b"other weights")
+    assert not _done(tmp_path, "true", str(ck), 2, 5, cfg)  # best.pt changed
