@@ -121,9 +121,14 @@ def run_tasks(tasks: list[Task], jobs: int) -> list[Task]:
                 print(f"[seeds] {name}: FAILED (exit {proc.returncode}); see {t.log}", flush=True)
                 failed.append(t)
                 continue
-            print(f"[seeds] {name}: done", flush=True)
             if t.after is not None:
-                t.after()
+                try:
+                    t.after()
+                except OSError as exc:  # e.g. the evaluation CSV to copy is missing
+                    print(f"[seeds] {name}: FAILED after it ended ({exc}); see {t.log}", flush=True)
+                    failed.append(t)
+                    continue
+            print(f"[seeds] {name}: done", flush=True)
             ready[:0] = t.then
     return failed
 

@@ -121,7 +121,8 @@ def test_seeds_tasks_run_their_follow_ups_and_a_failure_stops_nothing_else(tmp_p
     bad = seeds.Task("b", [py, "-c", "import sys; sys.exit(3)"], tmp_path / "b.log",
                      then=[seeds.Task("never", [py, "-c", "pass"], tmp_path / "b.log", after=lambda: done.append("never"))])
     other = seeds.Task("c", [py, "-c", "print('c')"], tmp_path / "c.log", after=lambda: done.append("c"))
-    failed = seeds.run_tasks([ok, bad, other], jobs=2)
-    assert [t.name for t in failed] == ["b"]
+    lost = seeds.Task("d", [py, "-c", "pass"], tmp_path / "d.log", after=lambda: (tmp_path / "missing.csv").read_text())
+    failed = seeds.run_tasks([ok, bad, other, lost], jobs=2)
+    assert sorted(t.name for t in failed) == ["b", "d"]  # a failing follow-up step is a failure, not a crash
     assert sorted(done) == ["a2", "c"]  # b's follow-up never ran; the others all did
     assert "a2" in (tmp_path / "a.log").read_text()  # the logs append, one command after the other
