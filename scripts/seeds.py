@@ -38,7 +38,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
 MIXING_KEYS = ("neighbour_distance", "own_penalty", "include_self", "no_neighbour")
-BOOKKEEPING = ("eval_every", "eval_episodes", "eval_agents", "best_min_speed", "checkpoint_every", "save_buffer")
 
 
 def rel(path: Path) -> str:
@@ -75,18 +74,18 @@ def committed_differences(folder: Path, want) -> tuple[dict, dict] | None:
     """None when `folder` holds no committed run; else (what-is-learned differences, bookkeeping
     differences), each {dotted key: (saved, wanted)}."""
     from sumo_svo.config import TrainConfig
-    from sumo_svo.rl.trainer import _config_diff
+    from sumo_svo.rl.trainer import BOOKKEEPING, _config_diff
 
     if not ((folder / "best.pt").exists() and (folder / "config.json").exists()):
         return None
     saved = TrainConfig.from_saved(json.loads((folder / "config.json").read_text())).to_dict()
     now = want.to_dict()
     diff = _config_diff(saved, now)
-    ignore = {"device", "threads", "tensorboard", "env.gui", "env.fcd_output", "env.sumo_backend"}
+    ignore = {"save_buffer", "env.gui", "env.fcd_output", "env.sumo_backend"}
     if learns_own_reward_only(want.method):
         ignore |= {f"env.reward.{k}" for k in MIXING_KEYS}
     learned = {k: v for k, v in diff.items() if k not in ignore and k not in BOOKKEEPING}
-    kept = {k: v for k, v in diff.items() if k in BOOKKEEPING}
+    kept = {k: v for k, v in diff.items() if k in BOOKKEEPING and k not in ("device", "threads", "tensorboard")}
     return learned, kept
 
 

@@ -47,11 +47,15 @@ EVAL_SEED_BASE = 1_000_000
 KEEP_CHECKPOINTS = 3
 
 
+BOOKKEEPING = ("eval_every", "eval_episodes", "eval_agents", "best_min_speed", "checkpoint_every", "device", "threads",
+               "tensorboard")
+"""TrainConfig fields that change how a run is watched and stored, not what it learns."""
+
+
 def config_hash(cfg: TrainConfig) -> str:
     """Hash of everything that defines what is learned (budget and bookkeeping excluded)."""
     d = cfg.to_dict()
-    for key in ("total_steps", "eval_every", "eval_episodes", "eval_agents", "best_min_speed", "checkpoint_every", "device",
-                "threads", "tensorboard"):
+    for key in ("total_steps", *BOOKKEEPING):
         d.pop(key, None)
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
