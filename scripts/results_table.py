@@ -6,6 +6,8 @@ Usage: python scripts/results_table.py docs/results/rollout-*.csv [--metrics suc
            two-level bootstrap over seeds and their episodes, as rliable does; with --reference, each group's
            difference from it, paired by seed index and evaluation episode)
        python scripts/results_table.py --by-step runs/<run>/eval.csv ...   (the in-training evaluations, per step)
+       python scripts/results_table.py --by-step --peak-vs-end runs/<run>/eval.csv ...   (late degradation: the
+           evaluation best.pt holds against the last one, one row per run)
        python scripts/results_table.py --by-svo AGENTS.csv ...   (per-agent CSVs from --agents-csv: success
        and speed per SVO bin; the offroad share counts agents that left the road)
 """
@@ -32,34 +34,62 @@ def table(paths: list[str], metrics: list[str], labels: list[str] | None = None)
     return "\n".join(lines)
 
 
+def _read_eval(path: str) -> "pd.DataFrame":
+    """A run's eval.csv (one row per evaluation episode, with its train_step)."""
+    df = pd.read_csv(path, comment="#")
+    if "train_step" not in df:
+        raise SystemExit(f"{path}: no train_step column; --by-step reads a run's eval.csv")
+    return df
+
+
+def _best_step(means: "pd.DataFrame", floor: float) -> int:
+    """The step best.pt holds under speed floor `floor`: the trainer's rule in evaluation order (a later
+    evaluation must be strictly better)."""
+    from sumo_svo.rl.trainer import best_key
+
+    best = None
+    for step, row in means.iterrows():
+        if best is None or best_key(row["success"], row["speed"], floor) > best_key(*means.loc[best], floor):
+            best = step
+    return best
+
+
 def step_table(paths: list[str], metrics: list[str], labels: list[str] | None = None,
                best_min_speed: list[float] | None = None) -> str:
     """Training eval.csv files (with a train_step column) -> one row per file and evaluation step; with
     best_min_speed, one column per floor marking the evaluation best.pt would hold under it."""
-    from sumo_svo.rl.trainer import best_key
-
     if labels is not None and len(labels) != len(paths):
         raise SystemExit(f"--labels: {len(labels)} labels for {len(paths)} CSV files; give one per file")
     floors = best_min_speed or []
     head = ["run", "decisions", "episodes", *[f"{m} (%)" for m in metrics], *[f"best.pt at speed >= {f:g}" for f in floors]]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for k, path in enumerate(paths):
-        df = pd.read_csv(path, comment="#")
-        if "train_step" not in df:
-            raise SystemExit(f"{path}: no train_step column; --by-step reads a run's eval.csv")
+        df = _read_eval(path)
         name = labels[k] if labels else Path(path).parent.name
         steps = df.groupby("train_step")
         means = steps[["success", "speed"]].mean()
-        chosen = []
-        for f in floors:  # the trainer's rule in evaluation order: a later one must be strictly better
-            best = None
-            for step, row in means.iterrows():
-                if best is None or best_key(row["success"], row["speed"], f) > best_key(*means.loc[best], f):
-                    best = step
-            chosen.append(best)
+        chosen = [_best_step(means, f) for f in floors]
         for step, g in steps:
             cells = [f"{g[m].mean():.1f}" for m in metrics] + ["yes" if step == c else "" for c in chosen]
             lines.append("| " + " | ".join([name, f"{step:,}", str(len(g)), *cells]) + " |")
+    return "\n".join(lines)
+
+
+def peak_table(paths: list[str], labels: list[str] | None = None, best_min_speed: float = 40.0) -> str:
+    """Late degradation: per run, the evaluation best.pt holds (under best_min_speed) against the last one,
+    on the same in-training evaluation episodes. The peak is the maximum of noisy evaluations, so the drop
+    overstates the true one; evaluate best.pt and final.pt on fresh episodes to measure it."""
+    if labels is not None and len(labels) != len(paths):
+        raise SystemExit(f"--labels: {len(labels)} labels for {len(paths)} CSV files; give one per file")
+    head = ["run", "best.pt at", "success (%)", "speed (%)", "last at", "success (%)", "speed (%)", "success: last - best.pt"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for k, path in enumerate(paths):
+        means = _read_eval(path).groupby("train_step")[["success", "speed"]].mean()
+        name = labels[k] if labels else Path(path).parent.name
+        best, last = _best_step(means, best_min_speed), means.index[-1]
+        b, e = means.loc[best], means.loc[last]
+        lines.append("| " + " | ".join([name, f"{best:,}", f"{b['success']:.1f}", f"{b['speed']:.1f}", f"{last:,}",
+                                        f"{e['success']:.1f}", f"{e['speed']:.1f}", f"{e['success'] - b['success']:+.1f}"]) + " |")
     return "\n".join(lines)
 
 
@@ -157,6 +187,9 @@ def main() -> None:
                         help="the CSVs are runs' eval.csv files: one row per evaluation step (the learning curve)")
     parser.add_argument("--best-min-speed", type=float, nargs="+", metavar="SPEED",
                         help="with --by-step: mark the evaluation best.pt would hold under each speed floor (TrainConfig.best_min_speed)")
+    parser.add_argument("--peak-vs-end", action="store_true",
+                        help="with --by-step: one row per run, the evaluation best.pt holds (under the first --best-min-speed, "
+                             "default 40) against the last one")
     parser.add_argument("--metrics", nargs="+", default=["success", "crash", "collision", "offroad", "arrived", "speed"])
     parser.add_argument("--group", action="append", help="LABEL=csv,csv,...: one evaluation CSV per training seed")
     parser.add_argument("--reference", help="with --group: the group the others are compared with (paired)")
@@ -169,6 +202,8 @@ def main() -> None:
         parser.error("--labels applies to episode tables, not to --by-svo")
     if args.by_svo:
         print(svo_table(args.csv))
+    elif args.by_step and args.peak_vs_end:
+        print(peak_table(args.csv, args.labels, (args.best_min_speed or [40.0])[0]))
     elif args.by_step:
         print(step_table(args.csv, args.metrics, args.labels, args.best_min_speed))
     else:

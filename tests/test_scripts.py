@@ -126,3 +126,18 @@ def test_seeds_tasks_run_their_follow_ups_and_a_failure_stops_nothing_else(tmp_p
     assert sorted(t.name for t in failed) == ["b", "d"]  # a failing follow-up step is a failure, not a crash
     assert sorted(done) == ["a2", "c"]  # b's follow-up never ran; the others all did
     assert "a2" in (tmp_path / "a.log").read_text()  # the logs append, one command after the other
+
+
+def test_peak_table_compares_the_best_pt_evaluation_with_the_last(tmp_path):
+    run = tmp_path / "bottleneck-truesvo-s0"
+    run.mkdir()
+    # a crawler first (under the 40 % floor), the peak at 2, a late drop at 3
+    df = pd.DataFrame({"train_step": [1, 2, 2, 3], "success": [95.0, 90.0, 80.0, 60.0], "speed": [15.0, 70.0, 80.0, 82.0]})
+    (run / "eval.csv").write_text("# meta\n" + df.to_csv(index=False))
+    mod = load("results_table")
+    lines = mod.peak_table([str(run / "eval.csv")]).splitlines()
+    assert lines[2] == "| bottleneck-truesvo-s0 | 2 | 85.0 | 75.0 | 3 | 60.0 | 82.0 | -25.0 |"
+    # with no floor the crawler is the pick
+    assert mod.peak_table([str(run / "eval.csv")], best_min_speed=0).splitlines()[2].startswith("| bottleneck-truesvo-s0 | 1 | 95.0 |")
+    with pytest.raises(SystemExit, match="one per file"):
+        mod.peak_table([str(run / "eval.csv")], ["a", "b"])
