@@ -198,6 +198,8 @@ def main() -> None:
         print(seeds_table(args.group, args.metrics, args.reference))
         return
     args = parser.parse_args()
+    if args.peak_vs_end and not args.by_step:
+        parser.error("--peak-vs-end reads runs' eval.csv files: add --by-step")
     if args.by_svo and args.labels:
         parser.error("--labels applies to episode tables, not to --by-svo")
     if args.by_svo:
