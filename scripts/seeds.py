@@ -38,6 +38,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
 MIXING_KEYS = ("neighbour_distance", "own_penalty", "include_self", "no_neighbour")
+STOPPED = 130  # `sumo-svo train` stopped by SIGINT/SIGTERM after saving a checkpoint (resumable, not a failure)
 
 
 def rel(path: Path) -> str:
@@ -99,7 +100,8 @@ class Task:
 
 
 def run_tasks(tasks: list[Task], jobs: int) -> list[Task]:
-    """Run the tasks (and their follow-ups) with at most `jobs` at a time; returns the failed ones."""
+    """Run the tasks (and their follow-ups) with at most `jobs` at a time; returns the ones that did not
+    finish (failed, or stopped with a checkpoint: exit STOPPED)."""
     ready, running, failed = list(tasks), {}, []
     while ready or running:
         while ready and len(running) < jobs:
@@ -116,6 +118,10 @@ def run_tasks(tasks: list[Task], jobs: int) -> list[Task]:
                 continue
             fh.close()
             del running[name]
+            if proc.returncode == STOPPED:
+                print(f"[seeds] {name}: stopped (exit {STOPPED}: a checkpoint was written; the same command resumes it)", flush=True)
+                failed.append(t)
+                continue
             if proc.returncode != 0:
                 print(f"[seeds] {name}: FAILED (exit {proc.returncode}); see {t.log}", flush=True)
                 failed.append(t)

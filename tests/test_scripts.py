@@ -122,8 +122,10 @@ def test_seeds_tasks_run_their_follow_ups_and_a_failure_stops_nothing_else(tmp_p
                      then=[seeds.Task("never", [py, "-c", "pass"], tmp_path / "b.log", after=lambda: done.append("never"))])
     other = seeds.Task("c", [py, "-c", "print('c')"], tmp_path / "c.log", after=lambda: done.append("c"))
     lost = seeds.Task("d", [py, "-c", "pass"], tmp_path / "d.log", after=lambda: (tmp_path / "missing.csv").read_text())
-    failed = seeds.run_tasks([ok, bad, other, lost], jobs=2)
-    assert sorted(t.name for t in failed) == ["b", "d"]  # a failing follow-up step is a failure, not a crash
+    stopped = seeds.Task("e", [py, "-c", f"import sys; sys.exit({seeds.STOPPED})"], tmp_path / "e.log",
+                         then=[seeds.Task("never2", [py, "-c", "pass"], tmp_path / "e.log", after=lambda: done.append("never2"))])
+    failed = seeds.run_tasks([ok, bad, other, lost, stopped], jobs=2)
+    assert sorted(t.name for t in failed) == ["b", "d", "e"]  # a failing follow-up step is a failure, not a crash
     assert sorted(done) == ["a2", "c"]  # b's follow-up never ran; the others all did
     assert "a2" in (tmp_path / "a.log").read_text()  # the logs append, one command after the other
 
