@@ -150,6 +150,13 @@ class EnvConfig:
     """Integration step of the PID + bicycle model inside a decision [s] (40 Hz)."""
     horizon: int = 100
     """Decisions per episode (100 x 0.25 s = 25 s)."""
+    spawn: str = ""
+    """Named spawn layout of the scenario (`[[spawn.NAME]]` in its scenario.toml; "" = the scenario's
+    `[spawn] default`). `validate` fills in the name, so a saved config and CSV metadata always name it."""
+    spawn_length: float | None = None
+    """Density knob: every zone of the layout spans [start, start + spawn_length] m (None = its own end)."""
+    spawn_spacing: float | None = None
+    """Density knob: a slot every spawn_spacing m along each zone (None = the zone's own spacing)."""
     spawn_speed: tuple[float, float] = (0.0, 3.0)
     """Initial speed range [m/s], drawn uniformly per agent."""
     spawn_jitter: float = 1.0
@@ -221,6 +228,11 @@ class EnvConfig:
             raise ConfigError("observation.max_vehicles and observation.history must be >= 1")
         if self.observation.points_per_element < 2:
             raise ConfigError("observation.points_per_element must be >= 2")
+        self.spawn = scenario_spawn_layout(self.scenario, self.spawn)
+        for knob in ("spawn_length", "spawn_spacing"):
+            value = getattr(self, knob)
+            if value is not None and not _is_distance(value):
+                raise ConfigError(f"{knob}={value}: need a distance > 0 [m] (or leave it unset for the layout's own)")
         if len(self.spawn_speed) != 2:
             raise ConfigError(f"spawn_speed={list(self.spawn_speed)}: give [low, high] in m/s")
         lo, hi = self.spawn_speed
@@ -285,6 +297,18 @@ def scenario_reward_defaults(scenario: str) -> dict[str, Any]:
     if d is not None and not _is_distance(d):
         raise ConfigError(f"{folder / 'scenario.toml'}: [reward] neighbour_distance = {d!r}: need a number > 0 [m]")
     return {k: float(v) for k, v in table.items()}
+
+
+def scenario_spawn_layout(scenario: str, name: str = "") -> str:
+    """The spawn layout `name` resolved against the scenario's scenario.toml ("" = its default)."""
+    from .networks import scenario_dir, spawn_layouts
+
+    default, layouts = spawn_layouts(scenario_dir(scenario))  # ScenarioError names a missing or bad scenario
+    name = name or default
+    if name not in layouts:
+        raise ConfigError(f"spawn={name!r}: scenario {scenario!r} has the spawn layouts {sorted(layouts)} "
+                          f"(default {default!r}); pick one with --set env.spawn=NAME")
+    return name
 
 
 def _from_dict(cls: type, data: dict[str, Any]) -> Any:

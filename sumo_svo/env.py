@@ -21,6 +21,7 @@ from .config import ConfigError, EnvConfig
 from .events import CRASH_KINDS, Outcome, classify
 from .features import FeatureBuilder, VehicleHistory
 from .reward import individual_reward, neighbour_mask, svo_mix
+from .networks import ScenarioError
 from .scenario import load_scenario
 from .sim import AGENT_PREFIX, SumoBridge
 
@@ -61,11 +62,25 @@ class SVOEnv:
         # One override path: keyword options replace fields of a copy; the caller's config is never changed.
         self.cfg = cfg = dataclasses.replace(config or EnvConfig(), **overrides).validate()
         self.scenario = load_scenario(cfg.scenario, cfg.events, cfg.observation)
+        try:
+            self.slots = self.scenario.spawn_slots(cfg.spawn, cfg.spawn_length, cfg.spawn_spacing)
+        except ScenarioError as exc:
+            raise ConfigError(str(exc)) from None
         most = cfg.n_agents if cfg.n_agents is not None else cfg.max_agents
-        if most > self.scenario.capacity:
+        if most > self.slots.capacity:
             raise ConfigError(
-                f"{most} agents requested but the spawn zones of scenario {self.scenario.name!r} hold "
-                f"{self.scenario.capacity}; ask for at most {self.scenario.capacity} agents or add [[spawn]] zones"
+                f"{most} agents requested but spawn layout {cfg.spawn!r} of scenario {self.scenario.name!r} "
+                f"(spawn_length={cfg.spawn_length}, spawn_spacing={cfg.spawn_spacing}) holds {self.slots.capacity}; "
+                f"ask for at most {self.slots.capacity} agents, a longer env.spawn_length, a smaller env.spawn_spacing "
+                "or another layout (env.spawn)"
+            )
+        # Two agents jittered towards each other must not start overlapping.
+        need = cfg.vehicle.length + 2 * cfg.spawn_jitter
+        if self.slots.min_gap() < need:
+            raise ConfigError(
+                f"spawn layout {cfg.spawn!r} puts slots {self.slots.min_gap():.2f} m apart; agents of length "
+                f"{cfg.vehicle.length} m jittered by +-{cfg.spawn_jitter} m need {need:.2f} m: raise env.spawn_spacing "
+                "or lower env.spawn_jitter"
             )
         self.features = FeatureBuilder(self.scenario, cfg.observation, cfg.vehicle)
         self.observation_space = self.features.space
@@ -92,18 +107,18 @@ class SVOEnv:
         self._done = True  # until the new episode has started (a failed start leaves no half episode)
         if seed is not None:
             self.np_random, _ = seeding.np_random(seed)
-        cfg, sc, rng = self.cfg, self.scenario, self.np_random
+        cfg, sc, rng = self.cfg, self.slots, self.np_random
         if n_agents is not None and not 1 <= n_agents <= sc.capacity:
-            raise ConfigError(f"n_agents={n_agents}: the spawn zones of {sc.name!r} hold 1..{sc.capacity} agents")
+            raise ConfigError(f"n_agents={n_agents}: spawn layout {cfg.spawn!r} of {self.scenario.name!r} holds 1..{sc.capacity} agents")
         if n_agents is None:
             n_agents = cfg.n_agents
         n = n_agents if n_agents is not None else int(rng.integers(cfg.min_agents, cfg.max_agents + 1))
         slots = rng.choice(sc.capacity, size=n, replace=False)
-        route_index = np.array([sc.spawn_routes[s][int(rng.integers(len(sc.spawn_routes[s])))] for s in slots])
+        route_index = np.array([sc.routes[s][int(rng.integers(len(sc.routes[s])))] for s in slots])
         svo = cfg.draw_svo(rng, n)
-        heading = sc.spawn_heading[slots]
+        heading = sc.heading[slots]
         shift = rng.uniform(-cfg.spawn_jitter, cfg.spawn_jitter, n)
-        xy = sc.spawn_xy[slots] + shift[:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=1)
+        xy = sc.xy[slots] + shift[:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=1)
         speed = rng.uniform(cfg.spawn_speed[0], cfg.spawn_speed[1], n)
         sumo_seed = int(rng.integers(0, 2**31 - 1))
         poses = np.concatenate([xy, heading[:, None], speed[:, None]], axis=1)

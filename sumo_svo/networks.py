@@ -72,6 +72,36 @@ def read_scenario_toml(folder: Path) -> dict:
         raise ScenarioError(f"{path}: not valid TOML ({exc}); fix the file") from None
 
 
+LEGACY_LAYOUT = "default"
+"""The layout name of a scenario.toml written before named layouts (top-level `[[spawn]]` zones)."""
+
+
+def spawn_layouts(folder: Path, meta: dict | None = None) -> tuple[str, dict[str, list[dict]]]:
+    """The named spawn layouts of a scenario folder: (default layout name, {name: zone tables}).
+
+    scenario.toml declares them as `[spawn] default = "NAME"` plus `[[spawn.NAME]]` zones; the older form,
+    top-level `[[spawn]]` zones, is read as one layout called "default"."""
+    meta = read_scenario_toml(folder) if meta is None else meta
+    where = f"{folder / 'scenario.toml'}"
+    table = meta.get("spawn")
+    if table is None:
+        raise ScenarioError(f"{where} declares no spawn layout; add `[spawn] default = \"NAME\"` and `[[spawn.NAME]]` zones")
+    if isinstance(table, list):
+        return LEGACY_LAYOUT, {LEGACY_LAYOUT: table}
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{where}: `spawn` must be a table ([spawn]) of named layouts ([[spawn.NAME]])")
+    layouts = {k: v for k, v in table.items() if k != "default"}
+    for name, zones in layouts.items():
+        if not isinstance(zones, list) or not zones or not all(isinstance(z, dict) for z in zones):
+            raise ScenarioError(f"{where}: spawn layout {name!r} must be a non-empty array of zone tables ([[spawn.{name}]])")
+    if not layouts:
+        raise ScenarioError(f"{where}: [spawn] names no layout; add `[[spawn.NAME]]` zones")
+    default = table.get("default", next(iter(layouts)))
+    if default not in layouts:
+        raise ScenarioError(f"{where}: [spawn] default = {default!r} is not a layout; the layouts are {sorted(layouts)}")
+    return str(default), layouts
+
+
 def sources(folder: Path, name: str | None = None) -> dict[str, Path]:
     """The plain-XML sources of a scenario folder, keyed by netconvert option."""
     name = name or read_scenario_toml(folder).get("name", folder.name)

@@ -14,7 +14,7 @@ import numpy as np
 
 from . import geometry
 from .config import EventConfig, ObservationConfig
-from .networks import ScenarioError, preflight, read_scenario_toml, scenario_dir
+from .networks import ScenarioError, preflight, read_scenario_toml, scenario_dir, spawn_layouts
 
 CENTERLINE, SIDELINE, ROUTE = 0, 1, 2
 """Static element types (also the type ids the networks embed)."""
@@ -35,6 +35,31 @@ class Route:
     @property
     def length(self) -> float:
         return float(self.cumlen[-1])
+
+
+@dataclass(frozen=True)
+class SpawnSlots:
+    """The spawn slots of one layout (at one density): where an episode's agents may start."""
+
+    layout: str
+    xy: np.ndarray  # (S, 2) world position of each slot (vehicle centre)
+    heading: np.ndarray  # (S,) lane heading at the slot [rad]
+    lane: list[str]  # (S,) lane id of each slot
+    routes: list[list[int]]  # (S,) indices of the routes that start on the slot's lane
+    position: np.ndarray  # (S,) lane position of each slot [m]
+
+    @property
+    def capacity(self) -> int:
+        """How many agents the layout holds at once."""
+        return len(self.xy)
+
+    def min_gap(self) -> float:
+        """Smallest centre distance between two slots of the same lane [m] (inf when no lane has two);
+        slots of side-by-side lanes are a lane width apart and cannot overlap."""
+        gaps = [np.diff(np.sort(self.position[[i for i, l in enumerate(self.lane) if l == lane]]))
+                for lane in set(self.lane)]
+        gaps = [g for g in gaps if len(g)]
+        return float(min(g.min() for g in gaps)) if gaps else float("inf")
 
 
 @dataclass
@@ -88,7 +113,9 @@ class Scenario:
         self.routes = [self._route(r) for r in self._list("route")]
         if not self.routes:
             raise ScenarioError(f"{folder}/scenario.toml declares no [[route]]")
-        self._spawn_slots(self._list("spawn"))
+        self.default_layout, self.layouts = spawn_layouts(folder, self.meta)
+        self._slots: dict[tuple, SpawnSlots] = {}
+        self.spawn_slots()  # the default layout is checked on load; the others when first asked for
         self.bounds = self._bounds()
         self.drivable, self.junction = self._rasters(events.raster_resolution)
         self._lane_segments()
@@ -155,38 +182,58 @@ class Scenario:
             return chain
         return None
 
-    def _spawn_slots(self, zones: list[dict]) -> None:
-        xs, ys, hs, lanes, route_sets = [], [], [], [], []
+    def spawn_slots(self, layout: str = "", length: float | None = None, spacing: float | None = None) -> SpawnSlots:
+        """The slots of a named layout ("" = the scenario's default). `length` and `spacing` are the density
+        knobs: each zone then spans [start, start + length] with a slot every `spacing` m, instead of its own
+        `end` and `spacing` (zones given as explicit `positions` keep them)."""
+        layout = layout or self.default_layout
+        key = (layout, length, spacing)
+        if key not in self._slots:
+            if layout not in self.layouts:
+                raise ScenarioError(f"spawn layout {layout!r} is not in {self.folder}/scenario.toml; its layouts are "
+                                    f"{sorted(self.layouts)} (choose one with --set env.spawn=NAME)")
+            self._slots[key] = self._layout_slots(layout, self.layouts[layout], length, spacing)
+        return self._slots[key]
+
+    def _layout_slots(self, layout: str, zones: list[dict], length: float | None, spacing: float | None) -> SpawnSlots:
+        xs, ys, hs, lanes, route_sets, positions = [], [], [], [], [], []
         for zone in zones:
             lane_id = zone.get("lane")
-            where = f"spawn zone {zone} in {self.folder}/scenario.toml"
+            where = f"spawn zone {zone} of layout {layout!r} in {self.folder}/scenario.toml"
             lane = self._lane(lane_id, where)
             routes = [i for i, r in enumerate(self.routes) if r.lanes[0] == lane_id]
             if not routes:
                 raise ScenarioError(f"{where}: no [[route]] starts on lane {lane_id!r}; add one or drop the zone")
-            start, end, spacing = float(zone.get("start", 0.0)), float(zone.get("end", lane.getLength())), float(zone.get("spacing", 8.0))
-            if not 0 <= start <= end <= lane.getLength() or spacing <= 0:
-                raise ScenarioError(f"{where}: need 0 <= start <= end <= lane length {lane.getLength():.1f} and spacing > 0")
+            if "positions" in zone:
+                at = np.asarray(zone["positions"], dtype=float)
+                if at.ndim != 1 or not len(at) or at.min() < 0 or at.max() > lane.getLength():
+                    raise ScenarioError(f"{where}: `positions` must be lane positions in [0, {lane.getLength():.1f}] m")
+            else:
+                start = float(zone.get("start", 0.0))
+                end = start + float(length) if length is not None else float(zone.get("end", lane.getLength()))
+                step = float(spacing) if spacing is not None else float(zone.get("spacing", 8.0))
+                if not 0 <= start <= end <= lane.getLength() or step <= 0:
+                    raise ScenarioError(
+                        f"{where}: need 0 <= start <= end <= lane length {lane.getLength():.1f} and spacing > 0 "
+                        f"(here start={start}, end={end}, spacing={step}; env.spawn_length / env.spawn_spacing override them)")
+                at = np.arange(start, end + 1e-9, step)
             shape = np.asarray(lane.getShape())
             cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(shape, axis=0), axis=1))])
-            for s in np.arange(start, end + 1e-9, spacing):
+            for s in at:
                 k = min(np.searchsorted(cum, s, side="right") - 1, len(shape) - 2)
                 t = (s - cum[k]) / max(cum[k + 1] - cum[k], 1e-9)
                 p = shape[k] + t * (shape[k + 1] - shape[k])
                 d = shape[k + 1] - shape[k]
                 xs.append(p[0]), ys.append(p[1]), hs.append(np.arctan2(d[1], d[0]))
-                lanes.append(lane_id), route_sets.append(routes)
+                lanes.append(lane_id), route_sets.append(routes), positions.append(float(s))
         if not xs:
-            raise ScenarioError(f"{self.folder}/scenario.toml declares no [[spawn]] zone")
-        self.spawn_xy = np.stack([xs, ys], axis=1)
-        self.spawn_heading = np.asarray(hs)
-        self.spawn_lane = lanes
-        self.spawn_routes = route_sets
+            raise ScenarioError(f"{self.folder}/scenario.toml: spawn layout {layout!r} has no slot")
+        return SpawnSlots(layout, np.stack([xs, ys], axis=1), np.asarray(hs), lanes, route_sets, np.asarray(positions))
 
     @property
     def capacity(self) -> int:
-        """How many agents the spawn zones hold at once."""
-        return len(self.spawn_xy)
+        """How many agents the default spawn layout holds at once."""
+        return self.spawn_slots().capacity
 
     # ------------------------------------------------------------------ rasters
     def _bounds(self) -> tuple[float, float, float, float]:

@@ -177,7 +177,7 @@ def test_stepping_before_reset_is_an_error_and_after_the_end_a_no_op(make_env):
 def test_unknown_scenario_and_too_many_agents():
     with pytest.raises(ScenarioError, match="unknown scenario"):
         SVOEnv(EnvConfig(scenario="roundabout"))
-    with pytest.raises(ConfigError, match=r"45 agents requested.*hold 44"):
+    with pytest.raises(ConfigError, match=r"45 agents requested.*holds 44"):
         SVOEnv(EnvConfig(scenario="bottleneck", n_agents=45))
 
 
@@ -248,7 +248,7 @@ def test_collision_with_a_sumo_background_vehicle_is_detected(straight_scenario,
     env = make_env(scenario=str(straight_scenario), n_agents=1, spawn_speed=(0.0, 0.0))
     env.reset(seed=0)
     env.step(np.array([[-1.0, 0.0]]))
-    lane = env.scenario.spawn_lane[int(np.argmin(np.linalg.norm(env.scenario.spawn_xy - env.dynamics.poses[0, :2], axis=1)))]
+    lane = env.slots.lane[int(np.argmin(np.linalg.norm(env.slots.xy - env.dynamics.poses[0, :2], axis=1)))]
     api = env.bridge.api
     route = next(r for r in env.scenario.routes if r.lanes[0] == lane)
     api.vehicle.add("bg_rammer", "r_" + route.id, typeID="background", depart="now", departPos="0", departSpeed="0", departLane=lane.split("_")[-1])

@@ -11,12 +11,14 @@ pytestmark = pytest.mark.sumo
 @pytest.mark.parametrize("name, routes", [("bottleneck", 4), ("merge", 5)])
 def test_builtin_scenarios_hold_twenty_agents(name, routes):
     sc = load_scenario(name)
-    assert sc.capacity >= 20
     assert len(sc.routes) == routes
-    # Spawn slots on the same lane are at least a body length plus a gap apart.
-    for lane in set(sc.spawn_lane):
-        xy = sc.spawn_xy[[i for i, l in enumerate(sc.spawn_lane) if l == lane]]
-        assert np.linalg.norm(np.diff(xy, axis=0), axis=1).min() >= 4.2 + 2 * 1.0 + 0.5
+    for layout in sc.layouts:
+        slots = sc.spawn_slots(layout)
+        assert slots.capacity >= 20, layout
+        # Spawn slots on the same lane are at least a body length plus a gap apart.
+        for lane in set(slots.lane):
+            xy = slots.xy[[i for i, l in enumerate(slots.lane) if l == lane]]
+            assert np.linalg.norm(np.diff(xy, axis=0), axis=1).min() >= 4.2 + 2 * 1.0 - 1e-9, (layout, lane)
 
 
 def test_merge_has_ramp_and_main_paths_meeting():
