@@ -75,7 +75,7 @@ def committed_differences(folder: Path, want) -> tuple[dict, dict] | None:
     """None when `folder` holds no committed run; else (what-is-learned differences, bookkeeping
     differences), each {dotted key: (saved, wanted)}."""
     from sumo_svo.config import TrainConfig
-    from sumo_svo.rl.trainer import BOOKKEEPING, _config_diff
+    from sumo_svo.runs import BOOKKEEPING, config_diff as _config_diff
 
     if not ((folder / "best.pt").exists() and (folder / "config.json").exists()):
         return None

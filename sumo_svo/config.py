@@ -299,6 +299,15 @@ def scenario_reward_defaults(scenario: str) -> dict[str, Any]:
     return {k: float(v) for k, v in table.items()}
 
 
+LEGACY_SPAWN = {"bottleneck": "sparse", "merge": "sparse"}
+"""The layout every run of a built-in scenario used before named layouts existed (configs saved without
+`env.spawn`); another scenario's old config means its scenario.toml default."""
+
+
+def legacy_spawn_layout(scenario: str) -> str:
+    return LEGACY_SPAWN.get(str(scenario), "")
+
+
 def scenario_spawn_layout(scenario: str, name: str = "") -> str:
     """The spawn layout `name` resolved against the scenario's scenario.toml ("" = its default)."""
     from .networks import scenario_dir, spawn_layouts
@@ -342,18 +351,50 @@ def apply_overrides(config: Any, overrides: list[str]) -> Any:
             value = raw
         target = config
         parts = path.split(".")
-        for part in parts[:-1]:
-            if not hasattr(target, part):
-                raise ConfigError(f"override {item!r}: no section {part!r}")
+        for depth, part in enumerate(parts[:-1]):
+            if not _is_section(getattr(target, part, None)):
+                raise _unknown_key(item, config, target, parts, depth, "section")
             target = getattr(target, part)
         fields = {f.name: f for f in dataclasses.fields(target)} if dataclasses.is_dataclass(target) else {}
         if parts[-1] not in fields:
-            raise ConfigError(f"override {item!r}: no field {parts[-1]!r} in {type(target).__name__}")
+            raise _unknown_key(item, config, target, parts, len(parts) - 1, "field")
         declared = str(fields[parts[-1]].type)
         if declared.replace(" ", "").split("|")[0] == "str" and not isinstance(value, str) and value is not None:
             value = raw  # a string field takes the text as typed (--set svo=0.3)
         setattr(target, parts[-1], _typed(item, path, declared, value))
     return config
+
+
+def _is_section(obj: Any) -> bool:
+    return dataclasses.is_dataclass(obj) and not isinstance(obj, type)
+
+
+def _has_key(config: Any, parts: list[str]) -> bool:
+    """Whether the dotted key `parts` names a field of `config` (through its sections)."""
+    for part in parts[:-1]:
+        config = getattr(config, part, None)
+        if not _is_section(config):
+            return False
+    return _is_section(config) and parts[-1] in {f.name for f in dataclasses.fields(config)}
+
+
+def _unknown_key(item: str, config: Any, target: Any, parts: list[str], depth: int, what: str) -> ConfigError:
+    """The error for a key whose part `depth` names nothing in `target`: where the key does exist (under
+    `env.` of a training config, or without `env.` in an environment config), else the nearest name."""
+    import difflib
+
+    head = f"override {item!r}: no {what} {parts[depth]!r} in {type(target).__name__}"
+    value = item.split("=", 1)[1]
+    if _is_section(getattr(config, "env", None)) and _has_key(config.env, parts):
+        return ConfigError(f"{head}; environment settings sit under env. here: --set env.{'.'.join(parts)}={value}")
+    if parts[0] == "env" and len(parts) > 1 and _has_key(config, parts[1:]):
+        return ConfigError(f"{head}; this command takes environment settings without the env. prefix: "
+                           f"--set {'.'.join(parts[1:])}={value}")
+    names = [f.name for f in dataclasses.fields(target)] if _is_section(target) else []
+    close = difflib.get_close_matches(parts[depth], names, n=1, cutoff=0.6)
+    if close:
+        return ConfigError(f"{head}; did you mean {'.'.join([*parts[:depth], close[0]])}?")
+    return ConfigError(f"{head}; its fields: {', '.join(names)}" if names else head)
 
 
 def _typed(item: str, path: str, declared: str, value: Any) -> Any:
@@ -606,6 +647,9 @@ class TrainConfig:
         reward = data.get("env", {}).get("reward")
         if isinstance(reward, dict) and "own_penalty" not in reward:
             data = {**data, "env": {**data["env"], "reward": {**reward, "own_penalty": "mixed"}}}
+        env = data.get("env")
+        if isinstance(env, dict) and "spawn" not in env:  # saved before named spawn layouts
+            data = {**data, "env": {**env, "spawn": legacy_spawn_layout(env.get("scenario", "bottleneck"))}}
         return _from_dict(cls, data)
 
 

@@ -11,7 +11,8 @@ from sumo_svo import checkpoint as ckpt
 from sumo_svo.config import ConfigError, EnvConfig, ModelConfig, SACConfig, TrainConfig
 from sumo_svo.metrics import read_rows
 from sumo_svo.errors import OutputDirLockedError
-from sumo_svo.rl.trainer import RunLock, Trainer
+from sumo_svo.rl.trainer import Trainer
+from sumo_svo.runs import RunLock
 
 pytestmark = pytest.mark.sumo
 TINY_SET = ["model.d_vehicle=12", "model.d_svo=4", "model.point_hidden=8", "model.heads=2", "model.head_hidden=32",

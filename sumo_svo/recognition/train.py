@@ -103,7 +103,7 @@ def load_recognition(path: str | Path, device: str = "cpu", static_table: dict |
 class RecognitionTrainer:
     def __init__(self, cfg: RecognitionTrainConfig, data_dir: str | Path, out: str | Path, resume: bool = False,
                  progress: bool = True):
-        from ..rl.trainer import locked_setup
+        from ..runs import locked_setup
 
         self.cfg = cfg.validate()
         self.out = Path(out)

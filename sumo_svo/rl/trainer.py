@@ -17,11 +17,9 @@ states, optimisers and the replay memory come back; the interrupted episode is r
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import os
 import shutil
-import signal
 import sys
 import time
 from pathlib import Path
@@ -37,6 +35,7 @@ from ..evaluate import EPISODE_COLUMNS, episode_row, run_episode
 from ..metrics import CsvLog, read_rows, run_metadata, truncate_rows
 from ..learned import LearnedPolicy
 from ..methods import get_method
+from ..runs import BOOKKEEPING, StopFlag, config_diff, config_hash, locked_setup  # noqa: F401 (BOOKKEEPING: re-export)
 from .batch import to_torch
 from .buffer import ReplayBuffer
 from .sac import SAC, resolve_device
@@ -47,106 +46,10 @@ EVAL_SEED_BASE = 1_000_000
 KEEP_CHECKPOINTS = 3
 
 
-BOOKKEEPING = ("eval_every", "eval_episodes", "eval_agents", "best_min_speed", "checkpoint_every", "device", "threads",
-               "tensorboard")
-"""TrainConfig fields that change how a run is watched and stored, not what it learns."""
-
-
-def config_hash(cfg: TrainConfig) -> str:
-    """Hash of everything that defines what is learned (budget and bookkeeping excluded)."""
-    d = cfg.to_dict()
-    for key in ("total_steps", *BOOKKEEPING):
-        d.pop(key, None)
-    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
-
-
 def best_key(success: float, speed: float, min_speed: float) -> tuple[bool, float]:
     """The order best.pt follows (TrainConfig.best_min_speed): fast enough first, then success; the
     first of equal evaluations stays."""
     return speed >= min_speed, success
-
-
-def _config_diff(saved: dict, now: dict, prefix: str = "") -> dict[str, tuple]:
-    """{"env.reward.alive": (saved, now), ...}: the leaves that differ, by dotted path."""
-    out: dict[str, tuple] = {}
-    for key in sorted(set(saved) | set(now)):
-        a, b = saved.get(key), now.get(key)
-        if isinstance(a, dict) and isinstance(b, dict):
-            out.update(_config_diff(a, b, f"{prefix}{key}."))
-        elif a != b:
-            out[f"{prefix}{key}"] = (a, b)
-    return out
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-class RunLock:
-    """An O_CREAT|O_EXCL lock file holding the owner's pid; a stale lock of a dead pid is reclaimed."""
-
-    def __init__(self, folder: Path):
-        self.path = Path(folder) / ".lock"
-        for _ in range(2):
-            try:
-                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-                os.write(fd, str(os.getpid()).encode())
-                os.close(fd)
-                return
-            except FileExistsError:
-                try:
-                    pid = int(self.path.read_text().strip() or 0)
-                except (OSError, ValueError):
-                    pid = 0
-                if pid and _pid_alive(pid) and pid != os.getpid():
-                    raise OutputDirLockedError(f"{folder} is locked by pid {pid} (a run writing there); use another --out") from None
-                self.path.unlink(missing_ok=True)  # stale: its owner is gone
-        raise OutputDirLockedError(f"cannot lock {folder}")
-
-    def release(self) -> None:
-        self.path.unlink(missing_ok=True)
-
-
-def locked_setup(folder: Path, setup) -> RunLock:
-    """Create `folder`, lock it for this run and call `setup()`; if setup fails, the lock is released and
-    the error raised. Returns the lock (release it when the run ends)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    lock = RunLock(folder)
-    try:
-        setup()
-    except BaseException:
-        lock.release()
-        raise
-    return lock
-
-
-class StopFlag:
-    """Turns SIGINT/SIGTERM into a graceful stop; a second SIGINT raises KeyboardInterrupt."""
-
-    def __init__(self):
-        self.requested = False
-        self._old = {}
-
-    def __enter__(self) -> "StopFlag":
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._old[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum, frame) -> None:
-        if self.requested and signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        self.requested = True
-        print(f"\n[sumo-svo] {signal.Signals(signum).name}: finishing this decision, then saving a checkpoint", file=sys.stderr, flush=True)
-
-    def __exit__(self, *exc) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
 
 
 class Trainer:
@@ -217,7 +120,7 @@ class Trainer:
         if not force:
             saved = TrainConfig.from_saved(manifest["config"])
             if config_hash(saved) != config_hash(self.cfg):
-                diff = _config_diff(saved.to_dict(), self.cfg.to_dict())
+                diff = config_diff(saved.to_dict(), self.cfg.to_dict())
                 raise ConfigError(f"--resume with a different configuration (saved -> now: {diff}); "
                                   "pass the saved values with --set, or --force to resume anyway")
         try:

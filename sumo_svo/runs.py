@@ -1,0 +1,113 @@
+"""Run folders: what every long job that writes into one (decision training, recognition training, the
+experiment runner) shares: the lock that keeps two jobs out of one folder, the graceful stop on
+SIGINT/SIGTERM, and the config hash and diff that decide whether a saved run is the same recipe.
+
+Imports nothing of the package but errors: trainers and the runner build on it, never the reverse.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
+from .errors import OutputDirLockedError
+
+BOOKKEEPING = ("eval_every", "eval_episodes", "eval_agents", "best_min_speed", "checkpoint_every", "device", "threads",
+               "tensorboard")
+"""TrainConfig fields that change how a run is watched and stored, not what it learns."""
+
+
+def config_hash(cfg: Any) -> str:
+    """Hash of everything that defines what is learned (budget and bookkeeping excluded). `cfg` is a
+    TrainConfig (anything with `to_dict()`) or its dict."""
+    d = dict(cfg if isinstance(cfg, dict) else cfg.to_dict())
+    for key in ("total_steps", *BOOKKEEPING):
+        d.pop(key, None)
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def config_diff(saved: dict, now: dict, prefix: str = "") -> dict[str, tuple]:
+    """{"env.reward.alive": (saved, now), ...}: the leaves that differ, by dotted path."""
+    out: dict[str, tuple] = {}
+    for key in sorted(set(saved) | set(now)):
+        a, b = saved.get(key), now.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out.update(config_diff(a, b, f"{prefix}{key}."))
+        elif a != b:
+            out[f"{prefix}{key}"] = (a, b)
+    return out
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class RunLock:
+    """An O_CREAT|O_EXCL lock file holding the owner's pid; a stale lock of a dead pid is reclaimed."""
+
+    def __init__(self, folder: Path):
+        self.path = Path(folder) / ".lock"
+        for _ in range(2):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+                os.write(fd, str(os.getpid()).encode())
+                os.close(fd)
+                return
+            except FileExistsError:
+                try:
+                    pid = int(self.path.read_text().strip() or 0)
+                except (OSError, ValueError):
+                    pid = 0
+                if pid and _pid_alive(pid) and pid != os.getpid():
+                    raise OutputDirLockedError(f"{folder} is locked by pid {pid} (a run writing there); use another --out") from None
+                self.path.unlink(missing_ok=True)  # stale: its owner is gone
+        raise OutputDirLockedError(f"cannot lock {folder}")
+
+    def release(self) -> None:
+        self.path.unlink(missing_ok=True)
+
+
+def locked_setup(folder: Path, setup: Callable[[], None]) -> RunLock:
+    """Create `folder`, lock it for this run and call `setup()`; if setup fails, the lock is released and
+    the error raised. Returns the lock (release it when the run ends)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    lock = RunLock(folder)
+    try:
+        setup()
+    except BaseException:
+        lock.release()
+        raise
+    return lock
+
+
+class StopFlag:
+    """Turns SIGINT/SIGTERM into a graceful stop; a second SIGINT raises KeyboardInterrupt."""
+
+    def __init__(self):
+        self.requested = False
+        self._old = {}
+
+    def __enter__(self) -> "StopFlag":
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, frame) -> None:
+        if self.requested and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.requested = True
+        print(f"\n[sumo-svo] {signal.Signals(signum).name}: finishing this decision, then saving a checkpoint", file=sys.stderr, flush=True)
+
+    def __exit__(self, *exc) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
