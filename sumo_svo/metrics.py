@@ -15,6 +15,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from . import __version__
 from .errors import WriteFailedError
 
@@ -40,6 +42,22 @@ AGENT_COLUMNS = [
 """One row per agent and episode; *_step is the decision step of the event, -1 when it did not happen;
 `conflict` the conflict point the agent's route contests (conflicts.py; empty if none), `conflict_step`
 the step it passed it."""
+
+
+def recognition_errors(estimates: np.ndarray, svo: np.ndarray, who: np.ndarray, slots: np.ndarray) -> np.ndarray:
+    """The recognition error of every (observer, neighbour slot) pair: |phi_hat - phi|, NaN where the slot
+    holds no learned agent. estimates (n, V) phi_hat per observer row and slot; svo (N,) the true SVOs of
+    all agents; who (n, V) the agent index behind each slot (-1 for none or background); slots (n, V) bool,
+    the valid pairs. The step's error as the paper defines it is the mean over the valid pairs
+    (`errors[slots].mean()`); an episode's, the mean of its per-step means."""
+    truth = svo[np.where(slots, who, 0)]
+    return np.where(slots, np.abs(estimates - truth), np.nan)
+
+
+def best_key(success: float, speed: float, min_speed: float) -> tuple[bool, float]:
+    """The order best.pt follows (TrainConfig.best_min_speed): fast enough first, then success; the
+    first of equal evaluations stays. Here, below the trainer, so that tables can replay the choice."""
+    return speed >= min_speed, success
 
 
 class MetricsWriteError(WriteFailedError):

@@ -20,6 +20,7 @@ import torch
 
 from ..config import ConfigError
 from ..features import recognition_view
+from ..metrics import recognition_errors
 from ..svo_sources import fill_known, neighbour_slots, register_source
 
 INPUT_KEYS = ("vehicles", "vehicles_mask", "vehicle_type", "static_id", "static_pose")
@@ -93,8 +94,7 @@ class RecognitionSource:
         if env.t == 0:
             self.steps = []  # a new episode, even for a caller that did not reset() the source
         if slots.any():
-            truth = env.svo[np.where(slots, who, 0)]
-            err = np.abs(est - truth)[slots]
+            err = recognition_errors(est, env.svo, who, slots)[slots]
             self.steps.append((int(env.t), float(err.mean()), int(slots.sum())))
 
     def episode_metrics(self) -> dict[str, float]:

@@ -32,7 +32,7 @@ from ..config import ConfigError, TrainConfig
 from ..env import SVOEnv
 from ..errors import OutputDirLockedError, WriteFailedError
 from ..evaluate import EPISODE_COLUMNS, episode_row, run_episode
-from ..metrics import CsvLog, read_rows, run_metadata, truncate_rows
+from ..metrics import CsvLog, best_key, read_rows, run_metadata, truncate_rows
 from ..learned import LearnedPolicy
 from ..methods import get_method
 from ..runs import BOOKKEEPING, StopFlag, config_diff, config_hash, locked_setup  # noqa: F401 (BOOKKEEPING: re-export)
@@ -44,12 +44,6 @@ TRAIN_COLUMNS = EPISODE_COLUMNS + ["train_step", "updates", "alpha", "critic_los
 EVAL_COLUMNS = EPISODE_COLUMNS + ["train_step"]
 EVAL_SEED_BASE = 1_000_000
 KEEP_CHECKPOINTS = 3
-
-
-def best_key(success: float, speed: float, min_speed: float) -> tuple[bool, float]:
-    """The order best.pt follows (TrainConfig.best_min_speed): fast enough first, then success; the
-    first of equal evaluations stays."""
-    return speed >= min_speed, success
 
 
 class Trainer:
