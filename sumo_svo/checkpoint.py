@@ -167,3 +167,22 @@ def clean_temp_files(folder: Path) -> list[Path]:
         else:
             p.unlink(missing_ok=True)
     return removed
+
+
+def trained_scenario(path: Path) -> str | None:
+    """The scenario a checkpoint was trained (or collected) on: its manifest's config, else the run's
+    config.json beside it; None when neither says."""
+    path = Path(path)
+    for config in (read_manifest(path).get("config"), _beside(path.parent / "config.json")):
+        if isinstance(config, dict):
+            scenario = config.get("env", {}).get("scenario") if isinstance(config.get("env"), dict) else config.get("scenario")
+            if scenario:
+                return str(scenario)
+    return None
+
+
+def _beside(path: Path) -> dict | None:
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError):
+        return None

@@ -43,14 +43,55 @@ def check_counts(args: argparse.Namespace) -> None:
             raise ConfigError(f"--{name} {value:g}: need at least {least}{extra}")
 
 
-def add_env_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--scenario", default="bottleneck", help="built-in name (bottleneck, merge) or a scenario folder")
+ENV_SET_HELP = "override any EnvConfig field, e.g. --set reward.speed=0.1 --set horizon=60"
+TRAIN_SET_HELP = ("override any TrainConfig field: environment settings under env., e.g. --set env.reward.speed=0.1 "
+                  "--set env.horizon=60 --set sac.lr=1e-4 --set eval_every=5000")
+
+
+def add_env_args(p: argparse.ArgumentParser, set_help: str = ENV_SET_HELP, from_checkpoint: bool = False) -> None:
+    if from_checkpoint:
+        p.add_argument("--scenario", help="built-in name (bottleneck, merge) or a scenario folder (default: the one the "
+                                          "checkpoint was trained on; another needs --allow-other-scenario)")
+        p.add_argument("--allow-other-scenario", action="store_true",
+                       help="run the checkpoint on a --scenario it was not trained on (recorded in the CSV metadata)")
+    else:
+        p.add_argument("--scenario", default="bottleneck", help="built-in name (bottleneck, merge) or a scenario folder")
     p.add_argument("--agents", type=int, default=20, help="agents per episode; 0 draws 8-20 per episode as in training")
     p.add_argument("--svo", type=parse_svo, default="random", help="'random' (phi ~ U[0,1] per agent), 'fixed:PHI' (every agent), or 'choice:a,b,...' (each agent one of the values)")
     p.add_argument("--background", type=float, default=0.0, help="SUMO background vehicles per hour and route (0 = none)")
     p.add_argument("--gui", action="store_true", help="watch in sumo-gui (through traci; needs a display)")
-    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                   help="override any EnvConfig field, e.g. --set reward.speed=0.1 --set horizon=60")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help=set_help)
+
+
+def checkpoint_scenario(args: argparse.Namespace, command: str) -> dict:
+    """Fill --scenario with the checkpoint's training scenario when it is not given; refuse another one
+    unless --allow-other-scenario (a policy run off its map fails silently, e.g. 15 % success). Returns
+    what the CSV metadata records about the choice."""
+    from .checkpoint import trained_scenario
+
+    trained = trained_scenario(Path(args.checkpoint))
+    if args.scenario is None:
+        if trained is None:
+            raise ConfigError(f"sumo-svo {command}: {args.checkpoint} names no training scenario in its manifest or "
+                              "a config.json beside it; pass --scenario")
+        args.scenario = trained
+        return {"trained_scenario": trained}
+    if trained is None or _same_scenario(args.scenario, trained):
+        return {"trained_scenario": trained} if trained else {}
+    if not args.allow_other_scenario:
+        raise ConfigError(f"sumo-svo {command}: {args.checkpoint} was trained on scenario {trained!r}, not "
+                          f"{args.scenario!r}: leave out --scenario to run it on {trained!r}, or add "
+                          "--allow-other-scenario to run it on another map anyway")
+    return {"trained_scenario": trained, "allow_other_scenario": True}
+
+
+def _same_scenario(a: str, b: str) -> bool:
+    from .networks import scenario_dir
+
+    try:
+        return scenario_dir(a).resolve() == scenario_dir(b).resolve()
+    except ScenarioError:  # a folder that moved since training: its name decides
+        return Path(str(a)).name == Path(str(b)).name
 
 
 def env_config(args: argparse.Namespace) -> EnvConfig:
@@ -107,18 +148,24 @@ def cmd_rollout(args: argparse.Namespace) -> int:
 
 def cmd_render(args: argparse.Namespace) -> int:
     from .env import SVOEnv
+    from .evaluate import record_episode
     from .policies import make_policy
-    from .render import render_episode
+    from .render import write_episode
 
     cfg = env_config(args)
     if args.fcd:
         cfg.fcd_output = str(Path(args.fcd).resolve())
     env = SVOEnv(cfg)
     try:
-        summary = render_episode(env, make_policy(args.policy, args.seed), args.seed, args.out)
+        rec = record_episode(env, make_policy(args.policy, args.seed), args.seed)
+        write_episode(rec, env.scenario, cfg.vehicle, cfg.decision_dt, args.out)
     finally:
         env.close()
-    print(json.dumps({"out": args.out, "fcd": args.fcd, **summary}))
+    s = rec["summary"]
+    print(f"{cfg.scenario} / {args.policy}: 1 episode, seed {args.seed}, {s['n_agents']} agents, {s['steps']} decisions")
+    for k in ("success", "crash", "speed", "arrived"):
+        print(f"  {k:8s} {100 * s[k]:6.1f} %")
+    print(f"picture: {args.out}" + (f"; SUMO FCD: {args.fcd}" if args.fcd else ""))
     return 0
 
 
@@ -164,6 +211,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
     set_threads("eval", args.threads)
     source = parse_source(args.neighbour_svo) if args.neighbour_svo else None  # bad specs fail before SUMO starts
+    scenario_meta = checkpoint_scenario(args, "eval")
     cfg = env_config(args)
     env = SVOEnv(cfg)
     try:
@@ -171,7 +219,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
         policy = LearnedPolicy(net, train_cfg.method, deterministic=True, source=source, device=args.device)
         rows = rollout(env, policy, train_cfg.method, args.episodes, args.seed, args.csv, args.agents_csv,
                        progress=not args.quiet, steps_csv_path=args.steps_csv,
-                       metadata={"checkpoint": str(args.checkpoint), "checkpoint_sha256": sha256(Path(args.checkpoint))})
+                       metadata={"checkpoint": str(args.checkpoint), "checkpoint_sha256": sha256(Path(args.checkpoint)),
+                                 **scenario_meta})
     finally:
         env.close()
     if hasattr(policy.source, "episode_metrics"):
@@ -185,6 +234,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 def cmd_collect(args: argparse.Namespace) -> int:
     from .recognition.collect import collect
 
+    checkpoint_scenario(args, "collect")
     collect(args.checkpoint, args.scenario, args.samples, args.out, seed=args.seed, workers=args.workers,
             episodes_per_shard=args.episodes_per_shard, stochastic=args.stochastic, env_overrides=args.set,
             progress=not args.quiet)
@@ -212,10 +262,11 @@ def cmd_voi(args: argparse.Namespace) -> int:
     from .voi import run_voi
 
     set_threads("voi", args.threads)
+    scenario_meta = checkpoint_scenario(args, "voi")
     cfg = env_config(args)
     report = run_voi(cfg, args.checkpoint, args.sources, args.episodes, args.seed, args.out, device=args.device,
                      from_csv=args.from_csv, window=args.window, resamples=args.resamples, progress=not args.quiet,
-                     reuse=args.reuse)
+                     reuse=args.reuse, metadata=scenario_meta)
     print(report)
     return 0
 
@@ -256,7 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("train", help="train the decision policy (stage 1) with shared-parameter SAC")
-    add_env_args(p)
+    add_env_args(p, TRAIN_SET_HELP)
     p.set_defaults(agents=0)  # training draws 8-20 agents per episode
     p.add_argument("--method", choices=list(METHODS), default="truesvo",
                    help="; ".join(f"{m.name}: {m.summary}" for m in METHODS.values()))
@@ -271,7 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("eval", help="evaluate a trained policy deterministically; one CSV row per episode")
-    add_env_args(p)
+    add_env_args(p, from_checkpoint=True)
     p.add_argument("--checkpoint", required=True, help="a .pt checkpoint (best.pt, final.pt, ckpt-*.pt)")
     p.add_argument("--episodes", type=int, default=200)
     p.add_argument("--seed", type=int, default=0)
@@ -286,14 +337,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("collect", help="collect the recognition dataset from rollouts of a decision policy (stage 2)")
     p.add_argument("--checkpoint", required=True, help="the decision policy (.pt) that drives, with true SVOs")
-    p.add_argument("--scenario", default="bottleneck")
+    p.add_argument("--scenario", help="default: the one the checkpoint was trained on; another needs --allow-other-scenario")
+    p.add_argument("--allow-other-scenario", action="store_true", help="collect on a --scenario the policy was not trained on")
     p.add_argument("--samples", type=int, default=800_000, help="agent-decisions to store (default 800,000, the authors')")
     p.add_argument("--out", required=True, help="dataset folder (shards + manifest.json)")
     p.add_argument("--seed", type=int, default=0, help="episode k is reset with seed SEED + k")
     p.add_argument("--workers", type=int, default=1, help="parallel processes (one SUMO each); the data do not depend on it")
     p.add_argument("--episodes-per-shard", type=int, default=10)
     p.add_argument("--stochastic", action="store_true", help="sample actions instead of the deterministic policy")
-    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="override an EnvConfig field")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help=ENV_SET_HELP)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_collect)
 
@@ -311,7 +363,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_train_recog)
 
     p = sub.add_parser("voi", help="value of SVO information: paired evaluation of neighbour-SVO sources with bootstrap intervals")
-    add_env_args(p)
+    add_env_args(p, from_checkpoint=True)
     p.add_argument("--checkpoint", required=True)
     p.add_argument("--sources", nargs="+", default=["true", "constant:0.5", "noise", "none"],
                    help="neighbour-SVO sources; the first is the reference the others are compared with")

@@ -444,9 +444,11 @@ class SVOParallelEnv(ParallelEnv):
         """"rgb_array": the current frame (H, W, 3) uint8; "human": draw it in a window; None: nothing."""
         if self.render_mode is None:
             return None
-        from .render import render_state
+        from .render import render_frame
 
-        frame = render_state(self.core)
+        core = self.core
+        agents = (core.dynamics.poses, core.active, core.background_poses, core.svo) if core.n else (None,) * 4
+        frame = render_frame(core.scenario, core.cfg.vehicle, *agents)
         if self.render_mode == "rgb_array":
             return frame
         import matplotlib.pyplot as plt

@@ -43,6 +43,26 @@ def run_episode(env: SVOEnv, policy: Callable, seed: int, on_step: Callable | No
     return EpisodeResult(seed, env.episode_summary(), env.agent_results(), time.perf_counter() - start)
 
 
+def record_episode(env: SVOEnv, policy: Callable, seed: int) -> dict:
+    """Play an episode and keep every frame, for `render.write_episode`: poses (T+1, N, 4), active
+    (T+1, N) (on the road in that frame), background poses per frame, arrived and crashed (T+1,) (agents
+    so far), the episode's summary and svo (N,)."""
+    frames: dict[str, list] = {"poses": [], "active": [], "background": [], "arrived": [], "crashed": []}
+
+    def keep(e: SVOEnv, result) -> None:
+        frames["poses"].append(e.dynamics.poses.copy())
+        # Still active, or stopped by the horizon (not by an event): on the road in this frame.
+        frames["active"].append(e.active | (result.truncated if result is not None else False))
+        frames["background"].append(e.background_poses.copy())
+        so_far = e.agent_results()
+        frames["arrived"].append(int(so_far["arrived"].sum()))
+        frames["crashed"].append(int(so_far["crash"].sum()))
+
+    result = run_episode(env, policy, seed, on_step=keep)
+    return {"poses": np.stack(frames["poses"]), "active": np.stack(frames["active"]), "background": frames["background"],
+            "arrived": frames["arrived"], "crashed": frames["crashed"], "summary": result.summary, "svo": env.svo.copy()}
+
+
 def episode_row(k: int, res: EpisodeResult, scenario: str, policy: str, svo_setting: str, neighbour_svo: str = "n/a") -> dict:
     row = {"episode": k, "scenario": scenario, "policy": policy, "seed": res.seed, "n_agents": res.summary["n_agents"],
            "svo_setting": svo_setting, "neighbour_svo": neighbour_svo}
@@ -80,9 +100,11 @@ def rollout(
     progress: bool = True,
     metadata: dict | None = None,
     steps_csv_path: str | None = None,
+    first_episode: int = 0,
 ) -> list[dict]:
     """Run `episodes` episodes; write one CSV row per episode (and per agent, and per step of a recognition
-    source) as each ends. Returns the rows."""
+    source) as each ends. Returns the rows. `first_episode` > 0 runs episodes first_episode, ... of the
+    run with seed `seed` (episode k is reset with seed + k): a part of it, as a pool worker runs."""
     from tqdm import tqdm
 
     nsvo = source_spec(policy)
@@ -96,7 +118,7 @@ def rollout(
     st_log = CsvLog(steps_csv_path, STEP_COLUMNS, meta) if steps_csv_path else None
     rows = []
     passes = PassTracker(scenario_conflicts(env.scenario)) if ag_log else None
-    bar = tqdm(range(episodes), disable=not progress, desc=f"{env.scenario.name}/{policy_name}", unit="ep")
+    bar = tqdm(range(first_episode, first_episode + episodes), disable=not progress, desc=f"{env.scenario.name}/{policy_name}", unit="ep")
     try:
         for k in bar:
             res = run_episode(env, policy, seed + k, on_step=passes)

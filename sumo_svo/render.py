@@ -1,5 +1,9 @@
 """Top-down pictures of episodes: lanes, junctions, agents coloured by SVO, their trajectories and
-SUMO's background vehicles (grey). A GIF (one frame per decision) or a PNG of the last frame."""
+SUMO's background vehicles (grey). A GIF (one frame per decision) or a PNG of the last frame.
+
+Drawing only, from arrays and the scenario's map: nothing here imports the environment or runs a policy
+(the episode recording is `evaluate.record_episode`), so the environment's `render()` can draw with it.
+"""
 from __future__ import annotations
 
 from pathlib import Path
@@ -7,23 +11,6 @@ from pathlib import Path
 import numpy as np
 
 from . import geometry
-from .env import SVOEnv
-from .evaluate import run_episode
-
-
-def record_episode(env: SVOEnv, policy, seed: int) -> dict:
-    """Play an episode and keep every frame: agent poses (T+1, N, 4), active (T+1, N), background poses per step."""
-    frames = {"poses": [], "active": [], "background": []}
-
-    def keep(e: SVOEnv, result) -> None:
-        frames["poses"].append(e.dynamics.poses.copy())
-        # On the road in this frame: still active, or stopped by the horizon (not by an event).
-        frames["active"].append(e.active | (result.truncated if result is not None else False))
-        frames["background"].append(e.background_poses.copy())
-
-    result = run_episode(env, policy, seed, on_step=keep)
-    return {"poses": np.stack(frames["poses"]), "active": np.stack(frames["active"]), "background": frames["background"],
-            "summary": result.summary, "svo": env.svo.copy()}
 
 
 def draw_map(ax, scenario) -> None:
@@ -45,7 +32,10 @@ def draw_map(ax, scenario) -> None:
         ax.plot(line[:, 0], line[:, 1], color="black", lw=1.0, zorder=1)
 
 
-def draw_frame(ax, scenario, rec: dict, t: int, cfg) -> None:
+def draw_frame(ax, rec: dict, t: int, vehicle) -> None:
+    """Frame `t` of a recording: each agent's track so far and its box while on the road, background boxes.
+    `rec`: poses (T, N, 4) [x, y, heading, speed], active (T, N) bool, background: T arrays (M_t, 4),
+    svo (N,); `vehicle`: the VehicleConfig (box length and width)."""
     from matplotlib import colormaps
     from matplotlib.patches import Polygon
 
@@ -58,32 +48,30 @@ def draw_frame(ax, scenario, rec: dict, t: int, cfg) -> None:
         colour = cmap(float(rec["svo"][i]))
         ax.plot(track[:, 0], track[:, 1], color=colour, lw=0.8, alpha=0.7, zorder=2)
         if active[t, i]:
-            box = geometry.box_corners(poses[t, i : i + 1, :2], poses[t, i : i + 1, 2], cfg.length, cfg.width)[0]
+            box = geometry.box_corners(poses[t, i : i + 1, :2], poses[t, i : i + 1, 2], vehicle.length, vehicle.width)[0]
             ax.add_patch(Polygon(box, closed=True, facecolor=colour, edgecolor="black", lw=0.5, zorder=3))
     bg = rec["background"][t]
     if len(bg):
-        boxes = geometry.box_corners(bg[:, :2], bg[:, 2], cfg.length, cfg.width)
+        boxes = geometry.box_corners(bg[:, :2], bg[:, 2], vehicle.length, vehicle.width)
         for box in boxes:
             ax.add_patch(Polygon(box, closed=True, facecolor="0.45", edgecolor="black", lw=0.5, zorder=3))
 
 
-def render_state(env: SVOEnv, width_px: int = 960) -> np.ndarray:
-    """The environment as it is now, drawn top-down: (H, W, 3) uint8 (lanes, agents coloured by SVO,
-    background vehicles grey)."""
+def render_frame(scenario, vehicle, poses: np.ndarray | None, active: np.ndarray | None, background: np.ndarray | None,
+                 svo: np.ndarray | None, width_px: int = 960) -> np.ndarray:
+    """One state drawn top-down, off-screen: (H, W, 3) uint8. poses (N, 4), active (N,) bool,
+    background (M, 4), svo (N,); poses None (before the first episode): the map alone."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg  # off-screen, whatever pyplot's backend
     from matplotlib.figure import Figure
 
-    sc = env.scenario
-    xmin, ymin, xmax, ymax = sc.bounds
+    xmin, ymin, xmax, ymax = scenario.bounds
     aspect = (ymax - ymin + 8) / (xmax - xmin + 8)
     fig = Figure(figsize=(width_px / 100, max(1.5, width_px / 100 * aspect)), dpi=100)
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_axes((0, 0, 1, 1))
-    draw_map(ax, sc)
-    if env.n:
-        rec = {"poses": env.dynamics.poses[None], "active": env.active[None], "background": [env.background_poses],
-               "svo": env.svo}
-        draw_frame(ax, sc, rec, 0, env.cfg.vehicle)
+    draw_map(ax, scenario)
+    if poses is not None and len(poses):
+        draw_frame(ax, {"poses": poses[None], "active": active[None], "background": [background], "svo": svo}, 0, vehicle)
     ax.set_xlim(xmin - 4, xmax + 4)
     ax.set_ylim(ymin - 4, ymax + 4)
     ax.set_aspect("equal")
@@ -92,8 +80,20 @@ def render_state(env: SVOEnv, width_px: int = 960) -> np.ndarray:
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
 
-def render_episode(env: SVOEnv, policy, seed: int, out: str | Path, fps: int = 8, title: str | None = None) -> dict:
-    """Write a GIF (out ends with .gif) or a PNG of the final frame with all trajectories. Returns the episode summary."""
+def frame_title(name: str, rec: dict, t: int, decision_dt: float) -> str:
+    """What is known at frame `t`: the time and the outcomes so far (the episode's result only on its last frame)."""
+    n = rec["poses"].shape[1]
+    text = f"{name}: {n} agents   t = {t * decision_dt:.2f} s   arrived {rec['arrived'][t]}, crashed {rec['crashed'][t]}"
+    if t == len(rec["poses"]) - 1:
+        s = rec["summary"]
+        text += f"   (success {100 * s['success']:.0f} %, crash {100 * s['crash']:.0f} %)"
+    return text
+
+
+def write_episode(rec: dict, scenario, vehicle, decision_dt: float, out: str | Path, fps: int = 8,
+                  title: str | None = None) -> Path:
+    """Write a recording (`evaluate.record_episode`) as a GIF (out ends with .gif) or a PNG of the final
+    frame with all trajectories. `title` replaces the scenario name in each frame's title."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -101,25 +101,21 @@ def render_episode(env: SVOEnv, policy, seed: int, out: str | Path, fps: int = 8
     from matplotlib import animation, colormaps
     from matplotlib.cm import ScalarMappable
 
-    rec = record_episode(env, policy, seed)
-    sc, cfg = env.scenario, env.cfg.vehicle
-    xmin, ymin, xmax, ymax = sc.bounds
+    xmin, ymin, xmax, ymax = scenario.bounds
     aspect = (ymax - ymin + 8) / (xmax - xmin + 8)
     fig, ax = plt.subplots(figsize=(12, max(2.5, 12 * aspect) + 0.8))
     fig.colorbar(ScalarMappable(cmap=colormaps["coolwarm"]), ax=ax, label="SVO $\\phi$ (0 selfish, 1 altruistic)", shrink=0.8)
-    s = rec["summary"]
-    heading = title or f"{sc.name}: {s['n_agents']} agents, success {100*s['success']:.0f}%, crash {100*s['crash']:.0f}%"
 
     def frame(t: int):
         ax.clear()
-        draw_map(ax, sc)
-        draw_frame(ax, sc, rec, t, cfg)
+        draw_map(ax, scenario)
+        draw_frame(ax, rec, t, vehicle)
         ax.set_xlim(xmin - 4, xmax + 4)
         ax.set_ylim(ymin - 4, ymax + 4)
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
-        ax.set_title(f"{heading}   t = {t * env.cfg.decision_dt:.2f} s")
+        ax.set_title(frame_title(title or scenario.name, rec, t, decision_dt))
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -131,4 +127,4 @@ def render_episode(env: SVOEnv, policy, seed: int, out: str | Path, fps: int = 8
         frame(T - 1)
         fig.savefig(out, dpi=110, bbox_inches="tight")
     plt.close(fig)
-    return s
+    return out

@@ -60,9 +60,10 @@ def _sha(path) -> str:
 
 
 def evaluate_sources(cfg: EnvConfig, checkpoint: str, sources: list[str], episodes: int, seed: int, out: Path,
-                     device: str = "cpu", progress: bool = True, reuse: bool = False) -> None:
-    """One evaluation per source, all on seeds seed .. seed + episodes - 1, CSVs into `out`; with `reuse`,
-    sources whose CSVs already hold exactly this evaluation are not run again."""
+                     device: str = "cpu", progress: bool = True, reuse: bool = False, metadata: dict | None = None) -> None:
+    """One evaluation per source, all on seeds seed .. seed + episodes - 1, CSVs into `out` (their metadata
+    line holds `metadata` too); with `reuse`, sources whose CSVs already hold exactly this evaluation are not
+    run again."""
     from .env import SVOEnv
     from .evaluate import rollout
     from .learned import LearnedPolicy, load_policy
@@ -79,7 +80,7 @@ def evaluate_sources(cfg: EnvConfig, checkpoint: str, sources: list[str], episod
             policy = LearnedPolicy(net, train_cfg.method, deterministic=True, source=source, device=device)
             rollout(env, policy, train_cfg.method, episodes, seed, str(out / f"eval-{slug(spec)}.csv"),
                     str(out / f"agents-{slug(spec)}.csv"), progress=progress,
-                    metadata={"checkpoint": str(checkpoint), "checkpoint_sha256": _sha(checkpoint)})
+                    metadata={"checkpoint": str(checkpoint), "checkpoint_sha256": _sha(checkpoint), **(metadata or {})})
     finally:
         env.close()
 
@@ -221,7 +222,7 @@ def _bin_names() -> list[str]:
 
 def run_voi(cfg: EnvConfig, checkpoint: str, sources: list[str], episodes: int, seed: int, out: str | Path,
             device: str = "cpu", from_csv: bool = False, window: float = 3.0, resamples: int = 10_000,
-            progress: bool = True, reuse: bool = False) -> str:
+            progress: bool = True, reuse: bool = False, metadata: dict | None = None) -> str:
     if episodes < 1:
         raise ConfigError(f"--episodes {episodes}: need at least 1")
     if resamples < 100:
@@ -235,7 +236,7 @@ def run_voi(cfg: EnvConfig, checkpoint: str, sources: list[str], episodes: int, 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if not from_csv:
-        evaluate_sources(cfg, checkpoint, sources, episodes, seed, out, device, progress, reuse)
+        evaluate_sources(cfg, checkpoint, sources, episodes, seed, out, device, progress, reuse, metadata)
     text, numbers = report(out, sources, cfg.decision_dt, window, resamples, title=str(checkpoint))
     from .checkpoint import atomic_write_bytes
 

@@ -45,6 +45,24 @@ def test_render_png_and_fcd(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     text = fcd.read_text()
     assert "<fcd-export" in text and 'id="agent_0"' in text
+    assert "6 agents" in proc.stdout and " %" in proc.stdout  # percentages, as rollout prints them
+
+
+def test_rendered_titles_tell_no_outcome_before_it_happens():
+    from sumo_svo.config import EnvConfig
+    from sumo_svo.env import SVOEnv
+    from sumo_svo.evaluate import record_episode
+    from sumo_svo.policies import make_policy
+    from sumo_svo.render import frame_title
+
+    env = SVOEnv(EnvConfig(scenario="bottleneck", n_agents=4, horizon=6))
+    try:
+        rec = record_episode(env, make_policy("idm", 0), 0)
+    finally:
+        env.close()
+    first, last = frame_title("b", rec, 0, 0.25), frame_title("b", rec, len(rec["poses"]) - 1, 0.25)
+    assert "arrived 0, crashed 0" in first and "success" not in first
+    assert "success" in last and len(rec["arrived"]) == len(rec["poses"]) == 7
 
 
 @pytest.mark.parametrize(
@@ -63,3 +81,21 @@ def test_bad_input_gives_a_clear_error(args, message):
 def test_bad_svo_argument():
     proc = run("rollout", "--svo", "fixed:1.5")
     assert proc.returncode == 2 and "PHI must lie in [0, 1]" in proc.stderr
+
+
+def test_eval_runs_a_checkpoint_on_its_own_scenario_unless_told(tmp_path):
+    from pathlib import Path
+
+    merge = str(Path(__file__).resolve().parents[1] / "checkpoints" / "merge-truesvo-s0" / "best.pt")
+    refused = run("eval", "--checkpoint", merge, "--scenario", "bottleneck", "--episodes", "1")
+    assert refused.returncode == 2 and "trained on scenario 'merge', not 'bottleneck'" in refused.stderr
+    assert "--allow-other-scenario" in refused.stderr
+    own, other = tmp_path / "own.csv", tmp_path / "other.csv"
+    quick = ["--episodes", "1", "--agents", "3", "--set", "horizon=4", "--quiet"]
+    assert run("eval", "--checkpoint", merge, "--csv", str(own), *quick).returncode == 0  # no --scenario: the merge
+    assert read_rows(own)[0]["scenario"] == "merge" and read_metadata(own)["trained_scenario"] == "merge"
+    proc = run("eval", "--checkpoint", merge, "--scenario", "bottleneck", "--allow-other-scenario", "--csv", str(other), *quick)
+    assert proc.returncode == 0, proc.stderr
+    meta = read_metadata(other)
+    assert read_rows(other)[0]["scenario"] == "bottleneck" and meta["allow_other_scenario"] is True
+    assert meta["trained_scenario"] == "merge"

@@ -116,6 +116,20 @@ def test_set_values_are_checked_against_their_field_types():
         apply_overrides(EnvConfig(), ["n_agents=true"])  # a bool is not an int here
 
 
+@pytest.mark.parametrize("config, item, hint", [
+    (TrainConfig, "reward.speed=0.1", "--set env.reward.speed=0.1"),  # train: environment keys under env.
+    (TrainConfig, "horizon=60", "--set env.horizon=60"),
+    (EnvConfig, "env.horizon=60", "--set horizon=60"),  # eval/rollout: no env. prefix
+    (TrainConfig, "sac.lrr=1e-4", "did you mean sac.lr?"),  # a typo: the nearest field
+    (TrainConfig, "env.reward.sped=0.1", "did you mean env.reward.speed?"),
+    (EnvConfig, "nothing.like.it=1", "its fields: scenario, "),
+])
+def test_a_wrong_set_key_says_which_key_exists(config, item, hint):
+    with pytest.raises(ConfigError) as err:
+        apply_overrides(config(), [item])
+    assert hint in str(err.value), err.value
+
+
 def test_validate_never_changes_the_callers_config():
     cfg = EnvConfig(scenario="bottleneck")
     resolved = cfg.validate()

@@ -51,8 +51,8 @@ def test_train_cli_crosses_the_first_update_and_writes_its_outputs(tmp_path):
     for name in ("best.pt", "final.pt", ckpt.latest(out).name):
         ckpt.load(out / name)
     ev = tmp_path / "eval.csv"
-    proc = cli("eval", "--checkpoint", str(out / "final.pt"), "--scenario", "merge", "--episodes", "2", "--agents", "5",
-               "--csv", str(ev), "--set", "horizon=10", "--quiet")
+    proc = cli("eval", "--checkpoint", str(out / "final.pt"), "--scenario", "merge", "--allow-other-scenario", "--episodes", "2",
+               "--agents", "5", "--csv", str(ev), "--set", "horizon=10", "--quiet")
     assert proc.returncode == 0, proc.stderr
     assert len(read_rows(ev)) == 2 and "success" in proc.stdout
     assert {r["neighbour_svo"] for r in read_rows(ev)} == {"true"}  # the method's training source by default
