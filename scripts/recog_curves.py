@@ -3,8 +3,10 @@
 The decision policy drives with true SVOs (deterministic actions); at every decision each recognition
 network estimates the SVO of every learned agent in each agent's view, and its error is recorded:
 per step the mean |phi_hat - phi| over all valid (agent, neighbour) pairs, per episode the mean of the
-per-step means (the paper's definition). Every variant sees the same episodes, so their curves are
-paired. Writes one CSV row per (variant, agents, episode, step) and draws two pictures from it.
+per-step means (the paper's definition, sumo_svo.metrics.recognition_errors). Every variant sees the
+same episodes, so their curves are paired. Writes one CSV row per (variant, agents, episode, step); the
+summary table and the two pictures come from sumo_svo.analysis.recognition (`sumo-svo table recog-curves`,
+`sumo-svo plot recog-curves` read the CSV alone). This script collects, so it runs the environment.
 
 Usage:
   python scripts/recog_curves.py --decision checkpoints/bottleneck-truesvo-s0/best.pt --scenario bottleneck \
@@ -20,7 +22,8 @@ import argparse
 import numpy as np
 import pandas as pd
 
-COLUMNS = ["scenario", "variant", "n_agents", "episode", "seed", "step", "error", "pairs"]
+from sumo_svo.analysis.recognition import CHANCE_ERROR, CURVE_COLUMNS, curves_summary, plot_curves, read_curves
+from sumo_svo.metrics import recognition_errors
 
 
 def collect(decision: str, scenario: str, recog: dict[str, str], agents: list[int], episodes: int, seed: int,
@@ -37,7 +40,7 @@ def collect(decision: str, scenario: str, recog: dict[str, str], agents: list[in
 
     torch.set_num_threads(1)
     env = SVOEnv(EnvConfig(scenario=scenario, n_agents=20))
-    log = CsvLog(csv_path, COLUMNS, run_metadata(decision=decision, recog=recog, scenario=scenario, seed=seed))
+    log = CsvLog(csv_path, CURVE_COLUMNS, run_metadata(decision=decision, recog=recog, scenario=scenario, seed=seed))
     try:
         net, cfg = load_policy(decision, "cpu", env)
         policy = LearnedPolicy(net, cfg.method)
@@ -55,9 +58,8 @@ def collect(decision: str, scenario: str, recog: dict[str, str], agents: list[in
                     if not slots.any():
                         return
                     who = e.neighbour_index[rows]
-                    truth = e.svo[np.where(slots, who, 0)]
                     for variant, src in sources.items():
-                        err = np.abs(src.estimate(e, rows) - truth)[slots]
+                        err = recognition_errors(src.estimate(e, rows), e.svo, who, slots)[slots]
                         rows_out.append({"scenario": scenario, "variant": variant, "n_agents": n, "episode": k,
                                          "seed": seed + k, "step": int(e.t), "error": float(err.mean()),
                                          "pairs": int(slots.sum())})
@@ -69,43 +71,6 @@ def collect(decision: str, scenario: str, recog: dict[str, str], agents: list[in
         log.close()
         env.close()
     return pd.read_csv(csv_path, comment="#")
-
-
-def summary(df: pd.DataFrame) -> str:
-    """Per variant and agent count: the mean over episodes of the per-episode error, with its spread."""
-    per_ep = df.groupby(["variant", "n_agents", "episode"])["error"].mean().reset_index()
-    lines = ["| variant | agents | episodes | recognition error (mean over episodes) |", "|---|---|---|---|"]
-    for (v, n), g in per_ep.groupby(["variant", "n_agents"]):
-        lines.append(f"| {v} | {n} | {len(g)} | {g['error'].mean():.4f} ± {g['error'].std(ddof=0):.4f} |")
-    return "\n".join(lines)
-
-
-def plot(df: pd.DataFrame, out: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
-    per_ep = df.groupby(["variant", "n_agents", "episode"])["error"].mean().reset_index()
-    for v, g in per_ep.groupby("variant"):
-        m = g.groupby("n_agents")["error"].agg(["mean", "sem"])
-        a.errorbar(m.index, m["mean"], yerr=1.96 * m["sem"], marker="o", capsize=3, label=v)
-    a.axhline(0.25, color="grey", ls="--", lw=1, label="chance (always 0.5)")
-    a.set_xlabel("agents in the episode")
-    a.set_ylabel("recognition error  mean |phi_hat - phi|")
-    a.legend()
-    most = df[df["n_agents"] == df["n_agents"].max()]
-    for v, g in most.groupby("variant"):
-        m = g.groupby("step")["error"].mean()
-        b.plot(m.index, m.values, label=v)
-    b.axhline(0.25, color="grey", ls="--", lw=1)
-    b.set_xlabel(f"decision step ({int(df['n_agents'].max())} agents)")
-    b.set_ylabel("recognition error")
-    b.legend()
-    fig.suptitle(f"{df['scenario'].iloc[0]}: recognition error (95 % intervals over episodes)")
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
 
 
 def episode_figure(decision: str, scenario: str, recog_path: str, seed: int, out: str) -> None:
@@ -140,11 +105,9 @@ def episode_figure(decision: str, scenario: str, recog_path: str, seed: int, out
             if len(rows):
                 obs = {key: e.obs[key][rows] for key in ("vehicle_type", "vehicles_mask")}
                 slots = neighbour_slots(obs)
-                who = e.neighbour_index[rows]
-                truth = e.svo[np.where(slots, who, 0)]
-                diff = np.abs(src.estimate(e, rows) - truth)
-                with np.errstate(invalid="ignore"):
-                    err[rows] = np.where(slots.any(1), (diff * slots).sum(1) / np.maximum(slots.sum(1), 1), np.nan)
+                diff = recognition_errors(src.estimate(e, rows), e.svo, e.neighbour_index[rows], slots)
+                with np.errstate(invalid="ignore"):  # observers without a learned neighbour stay NaN
+                    err[rows] = np.where(slots.any(1), np.nansum(diff, 1) / np.maximum(slots.sum(1), 1), np.nan)
             errors.append(err)
 
         run_episode(env, policy, seed, on_step=probe)
@@ -166,7 +129,7 @@ def episode_figure(decision: str, scenario: str, recog_path: str, seed: int, out
         a.set_title(f"{scenario}, seed {seed}: agent_{agent} (phi = {svo[agent]:.2f}) in bold, colour = SVO")
         t = np.arange(len(err)) * env.cfg.decision_dt
         b.plot(t, err[:, agent], color="black")
-        b.axhline(0.25, color="grey", ls="--", lw=1, label="chance (always 0.5)")
+        b.axhline(CHANCE_ERROR, color="grey", ls="--", lw=1, label="chance (always 0.5)")
         b.set_xlabel("time [s]")
         b.set_ylabel(f"agent_{agent}: mean |phi_hat - phi|")
         b.legend()
@@ -194,15 +157,15 @@ def main() -> None:
         episode_figure(args.decision, args.scenario, args.recog[0].split("=", 1)[-1], args.seed, args.episode_figure)
         return
     if args.from_csv:
-        df = pd.read_csv(args.from_csv, comment="#")
+        df = read_curves(args.from_csv)
     else:
         if not (args.decision and args.recog and args.csv):
             p.error("--decision, --recog and --csv are needed unless --from-csv")
         recog = dict(item.split("=", 1) for item in args.recog)
         df = collect(args.decision, args.scenario, recog, args.agents, args.episodes, args.seed, args.csv)
-    print(summary(df))
+    print(curves_summary(df))
     if args.plot:
-        plot(df, args.plot)
+        plot_curves(df, args.plot)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ Usage: python scripts/seeds.py --scenario bottleneck --seeds 0 1 2 [--methods tr
   source (TrueSVO: `true` and `noise`, its value of information), into <run>/voi/; <run>/eval-<EPISODES>.csv
   is the copy of the method's own-source evaluation, refreshed each time (voi re-evaluates when best.pt
   changed).
-- Tables (runs/seeds-<scenario><tag>.md, written atomically): results_table's over-seeds table of the
+- Tables (runs/seeds-<scenario><tag>.md, written atomically): sumo_svo.analysis's over-seeds table of the
   methods with --reference (default: the last method), and, for methods trained with `true` neighbour
   SVOs, `true` against `noise` over the seeds.
 """
@@ -36,7 +36,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "scripts"))
 MIXING_KEYS = ("neighbour_distance", "own_penalty", "include_self", "no_neighbour")
 STOPPED = 130  # `sumo-svo train` stopped by SIGINT/SIGTERM after saving a checkpoint (resumable, not a failure)
 
@@ -214,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
                 tasks.append(evaluation)
     failed = run_tasks(tasks, args.jobs)
 
-    from results_table import seeds_table
+    from sumo_svo.analysis.seeds import seeds_table
 
     def csvs(method: str, rel: str) -> str:
         return ",".join(str(runs / f"{args.scenario}-{method}{tag}-s{s}" / rel) for s in args.seeds)

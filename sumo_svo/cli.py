@@ -1,4 +1,4 @@
-"""`sumo-svo` command line: netgen, rollout, render, train, eval, voi."""
+"""`sumo-svo` command line: netgen, rollout, render, train, eval, voi, collect, train-recog, table, plot."""
 from __future__ import annotations
 
 import argparse
@@ -271,6 +271,120 @@ def cmd_voi(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_table(args: argparse.Namespace) -> int:
+    """`sumo-svo table KIND`: a Markdown table from result files alone (sumo_svo.analysis)."""
+    from .analysis import recognition, seeds, tables, voi
+
+    kind = args.kind
+    if kind == "episodes":
+        text = tables.episode_table(args.csv, args.metrics, args.labels)
+    elif kind == "seeds":
+        text = seeds.seeds_table(args.group, args.metrics, args.reference, args.resamples)
+    elif kind == "runs":
+        chosen = args.seeds or seeds.seeds_in(args.folder, args.scenario, args.methods[0], args.tag)
+        if not chosen:
+            raise ConfigError(f"{args.folder}: no run folders {args.scenario}-{args.methods[0]}{args.tag}-s<seed>")
+        text = seeds.runner_tables(args.folder, args.scenario, args.methods, chosen, tag=args.tag, episodes=args.episodes,
+                                   reference=args.reference, metrics=args.metrics, resamples=args.resamples)
+    elif kind == "by-step":
+        text = tables.step_table(args.csv, args.metrics, args.labels, args.best_min_speed)
+    elif kind == "peak-vs-end":
+        text = tables.peak_table(args.csv, args.labels, args.best_min_speed)
+    elif kind == "by-svo":
+        text = tables.svo_table(args.csv, args.bins)
+    elif kind == "voi":
+        text = voi.voi_summary(args.reports)
+    elif kind == "recog":
+        text = recognition.runs_table(args.folders)
+    else:  # recog-curves
+        text = "\n\n".join(recognition.curves_summary(recognition.read_curves(p)) for p in args.csv)
+    print(text)
+    if args.out:
+        from .checkpoint import atomic_write_bytes
+
+        atomic_write_bytes(Path(args.out), (text + "\n").encode())
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    """`sumo-svo plot KIND`: a figure from result files alone (sumo_svo.analysis)."""
+    if args.kind == "training":
+        from .analysis.training import plot_training
+
+        plot_training(args.runs, args.out, args.window)
+    else:  # recog-curves
+        from .analysis.recognition import plot_curves, read_curves
+
+        plot_curves(read_curves(args.csv), args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def add_analysis_parsers(sub) -> None:
+    """`table KIND` and `plot KIND`: each kind its own inputs; they read CSVs and reports, run nothing."""
+    metrics = ["success", "crash", "collision", "offroad", "arrived", "speed"]  # = analysis.tables.DEFAULT_METRICS
+    table = sub.add_parser("table", help="a Markdown table of docs/RESULTS.md from per-episode CSVs and reports (runs nothing)")
+    kinds = table.add_subparsers(dest="kind", required=True, metavar="KIND")
+
+    def kind(name: str, help: str, labels: bool = False, metric_list: list[str] | None = None) -> argparse.ArgumentParser:
+        p = kinds.add_parser(name, help=help, description=help.replace("%%", "%"))
+        if metric_list is not None:
+            p.add_argument("--metrics", nargs="+", default=metric_list, help="episode columns to show (percent)")
+        if labels:
+            p.add_argument("--labels", nargs="+", help="one row label per CSV (default: the CSV's policy or run folder)")
+        p.add_argument("--out", help="also write the table to this file")
+        p.set_defaults(func=cmd_table)
+        return p
+
+    p = kind("episodes", "mean +- std over episodes, one row per per-episode CSV", labels=True, metric_list=metrics)
+    p.add_argument("csv", nargs="+")
+    p = kind("seeds", "over training seeds: each seed's row, the mean with a 95 %% interval (bootstrap over seeds and "
+             "episodes), with --reference the paired differences", metric_list=metrics)
+    p.add_argument("--group", action="append", required=True, metavar="LABEL=CSV,CSV,...",
+                   help="one evaluation CSV per training seed; repeat per method")
+    p.add_argument("--reference", help="the group the others are compared with (paired by seed and episode)")
+    p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples")
+    p = kind("runs", "the over-seeds tables of a folder of runs as `make seeds` lays it out "
+             "(<scenario>-<method><tag>-s<seed>/eval-<episodes>.csv, voi/eval-{true,noise}.csv)",
+             metric_list=["success", "crash", "speed"])
+    p.add_argument("folder", help="e.g. runs or docs/results/seeds")
+    p.add_argument("--scenario", required=True)
+    p.add_argument("--methods", nargs="+", default=["truesvo", "macad"])
+    p.add_argument("--seeds", type=int, nargs="+", help="training seeds (default: those of the first method's folders)")
+    p.add_argument("--tag", default="", help="run-name tag of the SVO setting ('' for random, '-choice01' for choice:0,1)")
+    p.add_argument("--episodes", type=int, default=200, help="the evaluation eval-<EPISODES>.csv of each run")
+    p.add_argument("--reference", help="default: the last of --methods")
+    p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples")
+    p = kind("by-step", "runs' eval.csv: one row per in-training evaluation step", labels=True, metric_list=metrics)
+    p.add_argument("csv", nargs="+", metavar="EVAL_CSV")
+    p.add_argument("--best-min-speed", type=float, nargs="+", metavar="SPEED",
+                   help="mark the evaluation best.pt holds under each speed floor (TrainConfig.best_min_speed)")
+    p = kind("peak-vs-end", "late degradation: per run, the evaluation best.pt holds against the last one", labels=True)
+    p.add_argument("csv", nargs="+", metavar="EVAL_CSV")
+    p.add_argument("--best-min-speed", type=float, default=40.0, metavar="SPEED", help="the best.pt speed floor")
+    p = kind("by-svo", "per-agent CSVs (--agents-csv): success, off-road, speed per SVO bin")
+    p.add_argument("csv", nargs="+", metavar="AGENTS_CSV")
+    p.add_argument("--bins", type=int, default=5, help="equal SVO bins over [0, 1]")
+    p = kind("voi", "value-of-information summary, one row per `sumo-svo voi` report folder")
+    p.add_argument("reports", nargs="+", metavar="LABEL=FOLDER")
+    p = kind("recog", "recognition runs from their best.json and train.csv")
+    p.add_argument("folders", nargs="+", metavar="RECOG_RUN")
+    p = kind("recog-curves", "recognition error per variant and agent count, from scripts/recog_curves.py CSVs")
+    p.add_argument("csv", nargs="+")
+
+    plot = sub.add_parser("plot", help="a figure of docs/RESULTS.md from CSVs (runs nothing)")
+    kinds = plot.add_subparsers(dest="kind", required=True, metavar="KIND")
+    p = kinds.add_parser("training", help="training curves (success, speed) of run folders, with their evaluations")
+    p.add_argument("runs", nargs="+", metavar="RUN_DIR")
+    p.add_argument("--window", type=int, default=50, help="episodes in the rolling mean of training rows")
+    p.add_argument("--out", required=True, help="image file (.png, .pdf, ...)")
+    p.set_defaults(func=cmd_plot)
+    p = kinds.add_parser("recog-curves", help="recognition error against agents and against the decision step")
+    p.add_argument("csv", help="a CSV written by scripts/recog_curves.py")
+    p.add_argument("--out", required=True, help="image file (.png, .pdf, ...)")
+    p.set_defaults(func=cmd_plot)
+
+
 def add_torch_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", default="cpu")
     p.add_argument("--threads", type=int, default=1,
@@ -377,6 +491,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples")
     add_torch_args(p)
     p.set_defaults(func=cmd_voi)
+    add_analysis_parsers(sub)
     return parser
 
 

@@ -1,0 +1,128 @@
+"""Over training seeds: each seed's row, the mean over seeds with a 95 % interval from the two-level
+bootstrap of sumo_svo.stats (seeds, then episodes within each seed, as rliable does), and with a
+reference, each group's paired difference from it (by seed index and evaluation episode). Also the
+tables the experiment runner writes for a folder of runs."""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..config import ConfigError
+from ..metrics import read_metadata
+from ..stats import paired_seeds_difference, seeds_bootstrap
+from .markdown import interval_cell, markdown_table
+from .tables import read_csv
+
+RUNNER_METRICS = ["success", "crash", "speed"]
+"""The columns of the runner's over-seeds tables."""
+
+
+def training_seed(path: str | Path, index: int) -> str:
+    """The training seed of an evaluation CSV: the `-s<seed>` of its checkpoint's run folder (its
+    metadata), else of the CSV's own path; `#<index>` (its position in the group) when neither names one."""
+    try:
+        meta = read_metadata(path)
+    except (OSError, ValueError):  # unreadable metadata: the path or the position still names it
+        meta = {}
+    checkpoint = str(meta.get("checkpoint", "")) if isinstance(meta, dict) else ""
+    for text in (checkpoint, str(path)):
+        found = re.findall(r"-s(\d+)(?:/|$)", text)
+        if found:
+            return found[-1]
+    return f"#{index}"
+
+
+def parse_group(text: str) -> tuple[str, list[str]]:
+    """'LABEL=a.csv,b.csv,...' (one evaluation CSV per training seed) -> (label, paths)."""
+    if "=" not in text:
+        raise ConfigError(f"--group {text!r}: use LABEL=file.csv,file.csv,...")
+    label, files = text.split("=", 1)
+    return label, [f for f in files.split(",") if f]
+
+
+def seeds_table(groups: list[str] | dict[str, list[str]], metrics: list[str], reference: str | None = None,
+                resamples: int = 10_000) -> str:
+    """Per-seed rows and the over-seeds mean [95 % interval] of each group; with `reference` (a group's
+    label), each other group's difference from it, paired by seed position and evaluation episode.
+    `groups`: 'LABEL=csv,csv,...' strings (the CLI's --group) or {label: [csv, ...]}."""
+    if not isinstance(groups, dict):
+        groups = dict(parse_group(g) for g in groups)
+    frames = {label: [read_csv(f) for f in paths] for label, paths in groups.items()}
+    names = {label: [training_seed(f, k) for k, f in enumerate(paths)] for label, paths in groups.items()}
+    if reference is not None and reference not in frames:
+        raise ConfigError(f"--reference {reference!r}: not one of the groups {list(frames)}")
+    head = ["method", "seeds", "episodes", *[f"{m} (%)" for m in metrics]]
+    if reference:
+        head += [f"{m} - {reference}" for m in metrics]
+    blank = [""] * (len(metrics) if reference else 0)
+    rows = []
+    for label, dfs in frames.items():
+        for k, df in enumerate(dfs):
+            rows.append([f"{label} (seed {names[label][k]})", 1, len(df), *[f"{df[m].mean():.1f}" for m in metrics], *blank])
+        cells = [interval_cell(seeds_bootstrap([df[m].to_numpy() for df in dfs], resamples)) for m in metrics]
+        if reference:
+            cells += blank if label == reference else _differences(label, dfs, reference, frames[reference], names, metrics, resamples)
+        rows.append([f"**{label}** (mean over seeds)", len(dfs), int(np.sum([len(f) for f in dfs])), *cells])
+    return markdown_table(head, rows)
+
+
+def _differences(label: str, dfs: list[pd.DataFrame], reference: str, ref: list[pd.DataFrame],
+                 names: dict[str, list[str]], metrics: list[str], resamples: int) -> list[str]:
+    """The paired-difference cells of one group against the reference; pairs go by position, so the
+    training seeds and the evaluation episodes must line up."""
+    if names[label] != names[reference]:
+        raise ConfigError(f"{label} vs {reference}: seeds {names[label]} against {names[reference]}; "
+                          "list the same training seeds in the same order (pairs go by position)")
+    for df, rf in zip(dfs, ref):
+        if list(df["seed"]) != list(rf["seed"]):
+            raise ConfigError(f"{label} vs {reference}: evaluated on other episode seeds; pair the same seeds")
+    return [interval_cell(paired_seeds_difference([df[m].to_numpy() for df in dfs], [rf[m].to_numpy() for rf in ref],
+                                                  resamples), signed=True) for m in metrics]
+
+
+def run_name(scenario: str, method: str, seed: int, tag: str = "") -> str:
+    """The runner's run folder name: <scenario>-<method><tag>-s<seed> (tag '' for svo=random)."""
+    return f"{scenario}-{method}{tag}-s{seed}"
+
+
+def runs_with_true_and_noise(runs: Path, scenario: str, method: str, seeds: list[int], tag: str = "") -> bool:
+    """Whether every seed's run holds the `true` and `noise` evaluations (voi/eval-true.csv, eval-noise.csv)."""
+    return all((runs / run_name(scenario, method, s, tag) / "voi" / f"eval-{src}.csv").exists()
+               for s in seeds for src in ("true", "noise"))
+
+
+def runner_tables(runs: str | Path, scenario: str, methods: list[str], seeds: list[int], *, tag: str = "",
+                  episodes: int = 200, reference: str | None = None, true_vs_noise: list[str] | None = None,
+                  metrics: list[str] | None = None, resamples: int = 10_000) -> str:
+    """The over-seeds tables of a folder of runs laid out as the runner writes them
+    (<runs>/<scenario>-<method><tag>-s<seed>/eval-<episodes>.csv and voi/eval-<source>.csv): the methods
+    against `reference` (default the last method), then for each method in `true_vs_noise` (default: those
+    whose runs all hold voi/eval-true.csv and eval-noise.csv) `true` against `noise` neighbour SVOs.
+    Tables are separated by a blank line."""
+    runs = Path(runs)
+    metrics = metrics or RUNNER_METRICS
+    reference = reference or methods[-1]
+
+    def csvs(method: str, name: str) -> list[str]:
+        return [str(runs / run_name(scenario, method, s, tag) / name) for s in seeds]
+
+    missing = [p for m in methods for p in csvs(m, f"eval-{episodes}.csv") if not Path(p).exists()]
+    if missing:
+        raise ConfigError(f"evaluations missing: {', '.join(missing)}")
+    parts = [seeds_table({m: csvs(m, f"eval-{episodes}.csv") for m in methods}, metrics, reference, resamples)]
+    if true_vs_noise is None:
+        true_vs_noise = [m for m in methods if runs_with_true_and_noise(runs, scenario, m, seeds, tag)]
+    for m in true_vs_noise:
+        parts.append(seeds_table({f"{m}, true SVOs": csvs(m, "voi/eval-true.csv"), f"{m}, noise": csvs(m, "voi/eval-noise.csv")},
+                                 metrics, f"{m}, true SVOs", resamples))
+    return "\n\n".join(parts)
+
+
+def seeds_in(runs: str | Path, scenario: str, method: str, tag: str = "") -> list[int]:
+    """The training seeds of a method's runs present under `runs`, ascending."""
+    pattern = re.compile(re.escape(f"{scenario}-{method}{tag}-s") + r"(\d+)$")
+    found = (pattern.match(p.name) for p in Path(runs).iterdir() if p.is_dir())
+    return sorted(int(m.group(1)) for m in found if m)
