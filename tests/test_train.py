@@ -145,11 +145,12 @@ def test_sigint_saves_a_checkpoint_and_exits(tmp_path):  # I1
         while time.time() < deadline and not ((out / "train.csv").exists() and len(read_rows(out / "train.csv")) >= 2):
             time.sleep(0.2)
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=120)
+        stdout, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 130, err
+    assert json.loads(stdout.strip().splitlines()[-1])["best_eval_success"] is None  # no evaluation yet: null, not -1
     state, manifest = ckpt.load(ckpt.latest(out))
     assert len(read_rows(out / "train.csv")) == manifest["episode"]
     assert not (out / ".lock").exists()

@@ -255,7 +255,7 @@ class Trainer:
             print(f"[sumo-svo] {self.out} is complete at {self.step} decisions (final.pt); pass a larger --steps "
                   "to train on", file=sys.stderr, flush=True)
             return {"step": self.step, "episode": self.episode, "stopped": False, "last_eval_success": None,
-                    "best_eval_success": self.best_success, "updates": sac.updates}
+                    "best_eval_success": self.best_eval_success, "updates": sac.updates}
         from tqdm import tqdm
 
         bar = tqdm(total=cfg.total_steps, initial=self.step, disable=not self.progress, unit="dec", dynamic_ncols=True,
@@ -289,7 +289,12 @@ class Trainer:
                 bar.close()
                 self.close()
         return {"step": self.step, "episode": self.episode, "stopped": stopped, "last_eval_success": last_eval,
-                "best_eval_success": self.best_success, "updates": sac.updates}
+                "best_eval_success": self.best_eval_success, "updates": sac.updates}
+
+    @property
+    def best_eval_success(self) -> float | None:
+        """Mean success (%) of the evaluation best.pt holds; None before the first evaluation (not -1)."""
+        return self.best_success if self.best_success >= 0 else None
 
     @property
     def complete(self) -> bool:
