@@ -322,7 +322,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 def add_analysis_parsers(sub) -> None:
     """`table KIND` and `plot KIND`: each kind its own inputs; they read CSVs and reports, run nothing."""
-    metrics = ["success", "crash", "collision", "offroad", "arrived", "speed"]  # = analysis.tables.DEFAULT_METRICS
+    # the package's defaults (analysis.tables.DEFAULT_METRICS, analysis.seeds.RUNNER_METRICS; a test keeps them equal),
+    # named here so that building the parser imports no pandas
+    metrics = ["success", "crash", "collision", "offroad", "arrived", "speed"]
     table = sub.add_parser("table", help="a Markdown table of docs/RESULTS.md from per-episode CSVs and reports (runs nothing)")
     kinds = table.add_subparsers(dest="kind", required=True, metavar="KIND")
 

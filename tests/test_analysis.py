@@ -223,3 +223,11 @@ def test_the_analysis_package_imports_nothing_above_the_ground_floor():
                 top = target.split(".")[0]
                 assert top in stdlib or top in ALLOWED or target in ALLOWED or target == "sumo_svo.analysis", \
                     f"{path.name} imports {target}"
+
+
+def test_the_table_command_defaults_are_the_packages():
+    """cli.py names the default columns without importing pandas at start-up: they must stay the package's."""
+    from sumo_svo.cli import build_parser
+
+    assert build_parser().parse_args(["table", "episodes", "x.csv"]).metrics == tables.DEFAULT_METRICS
+    assert build_parser().parse_args(["table", "runs", "runs", "--scenario", "merge"]).metrics == seeds.RUNNER_METRICS
