@@ -130,6 +130,7 @@ def test_a_wrong_set_key_says_which_key_exists(config, item, hint):
     assert hint in str(err.value), err.value
 
 
+@pytest.mark.sumo  # builds an SVOEnv
 def test_validate_never_changes_the_callers_config():
     cfg = EnvConfig(scenario="bottleneck")
     resolved = cfg.validate()

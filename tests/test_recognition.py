@@ -93,6 +93,7 @@ def synthetic_dataset(folder, episodes: int = 240, per_episode: int = 4, seed: i
                             "env": EnvConfig(scenario="bottleneck").to_dict()})
 
 
+@pytest.mark.sumo  # loads the bottleneck's network for the static table
 def test_training_on_a_learnable_synthetic_dataset_beats_the_constant_predictor(tmp_path):
     from sumo_svo.recognition.train import RecognitionTrainer, load_recognition
 

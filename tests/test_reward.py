@@ -111,6 +111,7 @@ def test_include_self_averages_over_the_agent_and_its_neighbours():
     assert lone[0] == pytest.approx(0.05)  # never empty: the fallback is not used
 
 
+@pytest.mark.sumo  # runs netconvert on a scenario folder
 def test_neighbour_distance_comes_from_the_scenario_unless_set(scenario_copy, tmp_path):
     from sumo_svo.cli import build_parser, train_config
     from sumo_svo.config import DEFAULT_NEIGHBOUR_DISTANCE, ConfigError, EnvConfig, TrainConfig, apply_overrides
