@@ -21,7 +21,7 @@ import torch
 
 from sumo_svo.config import EnvConfig, ModelConfig, TrainConfig
 from sumo_svo.env import SVOEnv
-from sumo_svo.rl.batch import to_torch
+from sumo_svo.tensors import policy_inputs as to_torch
 from sumo_svo.rl.buffer import ReplayBuffer, fill_with_random_episodes
 from sumo_svo.rl.sac import SAC
 

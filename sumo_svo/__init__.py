@@ -3,10 +3,9 @@
     import sumo_svo
     env = sumo_svo.parallel_env(scenario="bottleneck", n_agents=20)
 """
-__version__ = "0.1.0"
-
-from .config import EnvConfig  # noqa: E402
-from .env import SVOEnv, SVOParallelEnv, aec_env, parallel_env  # noqa: E402
+from .config import EnvConfig
+from .env import SVOEnv, SVOParallelEnv, aec_env, parallel_env
+from .version import __version__
 
 env = aec_env  # PettingZoo's module convention: `mod.env()` (AEC) next to `mod.parallel_env()`
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import torch
 
-from . import __version__
+from .version import __version__
 from .errors import CheckpointCorruptError, CheckpointError, IncompatibleCheckpointError, WriteFailedError  # noqa: F401 (re-exported)
 
 FORMAT_VERSION = 1

@@ -15,9 +15,7 @@ from typing import Any
 
 import numpy as np
 
-
-class ConfigError(ValueError):
-    """A configuration value is invalid; the message names the field and how to fix it."""
+from .errors import ConfigError  # noqa: F401 (re-exported: `from sumo_svo.config import ConfigError` keeps working)
 
 
 @dataclass
@@ -613,11 +611,9 @@ class TrainConfig:
     """Also log scalars to <out>/tb (needs the tensorboard package)."""
 
     def validate(self) -> "TrainConfig":
-        """A checked, resolved copy (see EnvConfig.validate); the caller's object is never changed."""
-        from .methods import get_method  # the registry imports this module
-
+        """A checked, resolved copy (see EnvConfig.validate); the caller's object is never changed. The
+        method name is checked by the registry (`methods.get_method`), where the methods are."""
         self = copy.deepcopy(self)
-        get_method(self.method)
         self.env = self.env.validate()
         self.model.validate()
         if self.sac.update_every < 1 or self.sac.alpha_min < 0:

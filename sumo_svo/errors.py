@@ -5,6 +5,18 @@ from __future__ import annotations
 from pathlib import Path
 
 
+class ConfigError(ValueError):
+    """A configuration value is invalid; the message names the field and how to fix it."""
+
+
+class DeviceError(ConfigError):
+    """The requested torch device does not exist here."""
+
+
+class ScenarioError(ValueError):
+    """A scenario or its network is missing or malformed; the message says what and how to fix it."""
+
+
 class CheckpointError(RuntimeError):
     """A checkpoint is missing or cannot be used."""
 

@@ -14,8 +14,7 @@ from . import checkpoint as ckpt
 from .config import ConfigError, TrainConfig
 from .methods import get_method
 from .nn.decision import DecisionPolicy
-from .rl.sac import resolve_device
-from .rl.batch import to_torch
+from .tensors import policy_inputs, resolve_device
 from .svo_sources import SVOSource
 
 
@@ -39,7 +38,7 @@ class LearnedPolicy:
     def inputs(self, env) -> tuple[np.ndarray, dict[str, torch.Tensor]]:
         """The live rows and the decision policy's torch inputs for them."""
         rows = np.flatnonzero(env.active)
-        return rows, to_torch(env.obs, self.method, self.device, rows=rows, source=self.source, env=env)
+        return rows, policy_inputs(env.obs, self.method, self.device, rows=rows, source=self.source, env=env)
 
     def __call__(self, env) -> np.ndarray:
         actions = np.zeros((env.n, 2))

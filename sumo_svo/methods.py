@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import ConfigError
 from .svo_sources import SVOSource, neighbour_slots, parse_source, true_svo_inputs
 
 REWARD_TERMS = ("mixed", "own", "neighbour_mean")
@@ -62,9 +63,8 @@ register(Method(
 
 
 def get_method(name: str) -> Method:
-    """The registered method `name`, or a ConfigError listing the known ones."""
-    from .config import ConfigError
-
+    """The registered method `name`, or a ConfigError listing the known ones: the one place a method
+    name is checked."""
     try:
         return METHODS[name]
     except KeyError:

@@ -14,6 +14,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from .errors import ScenarioError  # noqa: F401 (re-exported: callers import it from here)
+
 try:
     import tomllib
 except ModuleNotFoundError:  # Python 3.10
@@ -21,10 +23,6 @@ except ModuleNotFoundError:  # Python 3.10
 
 NETWORKS_DIR = Path(__file__).resolve().parent.parent / "networks"
 NETCONVERT_OPTIONS = ["--no-turnarounds", "true", "--no-warnings", "true"]
-
-
-class ScenarioError(ValueError):
-    """A scenario or its network is missing or malformed; the message says what and how to fix it."""
 
 
 def sumo_tool(name: str) -> str:

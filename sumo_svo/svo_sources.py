@@ -25,7 +25,7 @@ from typing import Protocol
 
 import numpy as np
 
-from .config import ConfigError
+from .errors import ConfigError
 from .features import AGENT, EGO, SVO_COLUMN
 
 NOISE_STREAM = 0x5F0
@@ -153,22 +153,14 @@ def register_source(prefix: str, factory: Callable[[str], SVOSource], form: str)
 
 
 def accepted_forms() -> list[str]:
-    _load_plugins()
+    """The source forms registered in this process. The optional ones (recog:PATH) are registered by the
+    entry points that offer them (cli, voi, experiments) importing their module; nothing here imports upward."""
     return list(_FORMS.values())
 
 
-def _load_plugins() -> None:
-    # The recognition source lives with stage 2; importing it registers `recog:PATH`.
-    if "recog" not in _FACTORIES:
-        try:
-            from .recognition import source  # noqa: F401
-        except ImportError:
-            pass
-
-
 def parse_source(spec: str) -> SVOSource:
-    """'true' | 'constant:X' | 'noise' | 'none' | 'recog:PATH' -> a source, or a ConfigError naming the forms."""
-    _load_plugins()
+    """'true' | 'constant:X' | 'noise' | 'none' | 'recog:PATH' (once registered) -> a source, or a ConfigError
+    naming the registered forms."""
     prefix, sep, arg = str(spec).partition(":")
     entry = _FACTORIES.get(prefix)
     if entry is None or bool(sep) != entry[1] or (entry[1] and not arg):

@@ -67,6 +67,7 @@ def evaluate_sources(cfg: EnvConfig, checkpoint: str, sources: list[str], episod
     from .env import SVOEnv
     from .evaluate import rollout
     from .learned import LearnedPolicy, load_policy
+    from .recognition import source as _recog  # noqa: F401 (registers recog:PATH and recog-mean:PATH)
     from .svo_sources import parse_source
 
     parsed = [parse_source(s) for s in sources]  # every spec checked before SUMO starts

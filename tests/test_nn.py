@@ -5,7 +5,7 @@ import torch
 from sumo_svo.config import ModelConfig
 from sumo_svo.nn.encoders import DeepSet, FewQueryAttention, ObservationEncoder
 from sumo_svo.methods import svo_inputs
-from sumo_svo.rl.batch import to_torch
+from sumo_svo.tensors import policy_inputs as to_torch
 
 TINY = ModelConfig(d_vehicle=12, d_svo=4, point_hidden=8, heads=2, head_hidden=16)
 

@@ -171,6 +171,7 @@ def test_a_recognition_source_that_returns_the_truth_reproduces_true(tmp_path, m
     from sumo_svo.evaluate import run_episode
     from sumo_svo.learned import LearnedPolicy, load_policy
     from sumo_svo.recognition.source import RecognitionSource
+    import sumo_svo.recognition.source  # noqa: F401 (registers recog:PATH)
     from sumo_svo.svo_sources import parse_source
 
     class Oracle(RecognitionSource):
@@ -196,6 +197,7 @@ def test_a_recognition_source_that_returns_the_truth_reproduces_true(tmp_path, m
 
 
 def test_recog_specs_give_clear_errors(tmp_path):
+    import sumo_svo.recognition.source  # noqa: F401 (registers recog:PATH)
     from sumo_svo.svo_sources import parse_source
 
     with pytest.raises(ConfigError, match="no such recognition checkpoint.*accepted forms: .*recog:PATH"):

@@ -4,7 +4,9 @@ import torch
 
 from sumo_svo.config import ModelConfig, SACConfig, TrainConfig
 from sumo_svo.rl.buffer import ReplayBuffer, fill_with_random_episodes
-from sumo_svo.rl.sac import SAC, DeviceError, resolve_device
+from sumo_svo.errors import DeviceError
+from sumo_svo.rl.sac import SAC
+from sumo_svo.tensors import resolve_device
 
 pytestmark = pytest.mark.sumo
 TINY = ModelConfig(d_vehicle=12, d_svo=4, point_hidden=8, heads=2, head_hidden=32)

@@ -102,11 +102,14 @@ def test_bad_source_specs_name_the_accepted_forms(spec, needle):
         assert "constant:X" in str(err.value) and "noise" in str(err.value)
 
 
-def test_registry_rejects_an_unknown_method_with_the_known_ones():
+def test_registry_rejects_an_unknown_method_with_the_known_ones(tmp_path):
     with pytest.raises(ConfigError, match="unknown method 'copo2'.*truesvo, ownsvo, macad"):
         get_method("copo2")
-    with pytest.raises(ConfigError, match="unknown method"):
-        TrainConfig(method="copo2").validate()
+    from sumo_svo.rl.trainer import Trainer
+
+    with pytest.raises(ConfigError, match="unknown method"):  # before a run folder or SUMO is touched
+        Trainer(TrainConfig(method="copo2"), tmp_path / "run")
+    assert not (tmp_path / "run").exists()
     assert {"truesvo", "macad"} <= set(METHODS)
 
 

@@ -76,7 +76,7 @@ def test_train_cli_crosses_the_first_update_and_writes_its_outputs(tmp_path):
 
 def test_save_and_load_give_identical_actions(tmp_path):  # K1
     from sumo_svo.env import SVOEnv
-    from sumo_svo.rl.batch import to_torch
+    from sumo_svo.tensors import policy_inputs as to_torch
     from sumo_svo.learned import load_policy
 
     t = Trainer(tiny_config(80), tmp_path / "r", progress=False)

@@ -119,7 +119,7 @@ class FewQueryAttention(nn.Module):
 class ObservationEncoder(nn.Module):
     """Observation batch -> (B, d_model) feature of the ego after attention (d_model = d_vehicle + d_svo).
 
-    Inputs (torch, batch-first), as produced by `sumo_svo.rl.batch.to_torch`:
+    Inputs (torch, batch-first), as produced by `sumo_svo.tensors.policy_inputs`:
       vehicles (B, V, H, 7), vehicles_mask (B, V, H), vehicle_type (B, V), svo_in (B, V, 2) = [svo, known],
       static_id (B, S), static_pose (B, S, 4).
     """

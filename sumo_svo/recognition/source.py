@@ -22,8 +22,8 @@ from ..config import ConfigError
 from ..features import recognition_view
 from ..metrics import recognition_errors
 from ..svo_sources import fill_known, neighbour_slots, register_source
+from ..tensors import observation_tensors
 
-INPUT_KEYS = ("vehicles", "vehicles_mask", "vehicle_type", "static_id", "static_pose")
 
 
 class RecognitionSource:
@@ -66,11 +66,7 @@ class RecognitionSource:
         """(n, V) current-window estimates for the live agents `rows`."""
         self._ensure(env)
         obs = env.obs
-        batch = {k: torch.as_tensor(obs[k][rows], device=self.device) for k in INPUT_KEYS}
-        batch["vehicles"] = torch.as_tensor(recognition_view(obs["vehicles"][rows]), device=self.device).float()
-        batch["static_pose"] = batch["static_pose"].float()
-        batch["vehicle_type"] = batch["vehicle_type"].long()
-        batch["static_id"] = batch["static_id"].long()
+        batch = observation_tensors(obs, self.device, rows, vehicles=recognition_view(obs["vehicles"][rows]))
         batch["own_svo"] = torch.as_tensor(env.svo[rows], device=self.device).float()
         return self.net(batch).cpu().numpy().astype(np.float32)
 

@@ -25,6 +25,7 @@ from .. import checkpoint as ckpt
 from ..config import ConfigError, RecognitionTrainConfig
 from ..metrics import CsvLog, run_metadata, truncate_rows
 from ..nn.recognition import RecognitionNetwork
+from ..tensors import observation_tensors
 from .dataset import load_dataset
 
 TRAIN_COLUMNS = ["validation", "updates", "samples", "train_mse", "val_mae", "val_mse", "best_val_mae", "wall_s", "samples_per_s"]
@@ -33,14 +34,8 @@ RECOG_KIND = "recognition"
 
 def batch_to_torch(data: dict[str, np.ndarray], rows: np.ndarray, device: torch.device) -> dict[str, torch.Tensor]:
     """Network inputs and targets for dataset rows."""
-    out = {
-        "vehicles": torch.as_tensor(data["vehicles"][rows], device=device).float(),
-        "vehicles_mask": torch.as_tensor(data["vehicles_mask"][rows], device=device),
-        "vehicle_type": torch.as_tensor(data["vehicle_type"][rows], device=device).long(),
-        "static_id": torch.as_tensor(data["static_id"][rows], device=device).long(),
-        "static_pose": torch.as_tensor(data["static_pose"][rows], device=device).float(),
-        "own_svo": torch.as_tensor(data["own_svo"][rows], device=device).float(),
-    }
+    out = observation_tensors(data, device, rows)
+    out["own_svo"] = torch.as_tensor(data["own_svo"][rows], device=device).float()
     if "target_svo" in data:
         out["target_svo"] = torch.as_tensor(data["target_svo"][rows], device=device).float()
         out["target_mask"] = torch.as_tensor(data["target_mask"][rows], device=device)

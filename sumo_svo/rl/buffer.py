@@ -18,7 +18,7 @@ import torch
 from ..config import ObservationConfig
 from ..features import observation_space
 from ..methods import STORED_TERMS, get_method, reward_terms
-from .batch import to_torch
+from ..tensors import policy_inputs
 
 STORED = {
     "vehicles": np.float16,
@@ -96,7 +96,7 @@ class ReplayBuffer:
         return int(self.has_next.sum())
 
     def _gather(self, rows: np.ndarray, device: torch.device) -> dict[str, torch.Tensor]:
-        return to_torch({k: v[rows] for k, v in self.obs.items()}, self.method, device)
+        return policy_inputs({k: v[rows] for k, v in self.obs.items()}, self.method, device)
 
     def sample(self, batch: int, rng: np.random.Generator, device: torch.device) -> dict:
         """Uniform over stored transitions: obs, action, reward, terminal, next_obs (torch)."""

@@ -13,30 +13,9 @@ import torch
 import torch.nn.functional as F
 
 from ..config import ConfigError, TrainConfig
+from ..errors import DeviceError  # noqa: F401 (re-exported)
 from ..nn.decision import DecisionPolicy
-
-
-class DeviceError(ConfigError):
-    """The requested torch device does not exist here."""
-
-
-def resolve_device(name: str) -> torch.device:
-    """'cpu', 'cuda', 'cuda:N' or 'auto' -> a usable torch.device, or a DeviceError saying why not."""
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cpu":
-        return torch.device("cpu")
-    if name == "cuda" or name.startswith("cuda:"):
-        if not torch.cuda.is_available():
-            raise DeviceError(f"device={name!r}: CUDA requested but torch.cuda.is_available() is False; use --device cpu or auto")
-        suffix = name.split(":", 1)[1] if ":" in name else "0"
-        if not suffix.isdigit():
-            raise DeviceError(f"device={name!r}: use cuda:N with N a device index")
-        index = int(suffix)
-        if index >= torch.cuda.device_count():
-            raise DeviceError(f"device={name!r}: only {torch.cuda.device_count()} CUDA device(s) here")
-        return torch.device(name)
-    raise DeviceError(f"device={name!r}: use cpu, cuda, cuda:N or auto")
+from ..tensors import resolve_device  # noqa: F401 (re-exported)
 
 
 class SAC:

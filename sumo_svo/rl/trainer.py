@@ -36,9 +36,9 @@ from ..metrics import CsvLog, best_key, read_rows, run_metadata, truncate_rows
 from ..learned import LearnedPolicy
 from ..methods import get_method
 from ..runs import BOOKKEEPING, StopFlag, config_diff, config_hash, locked_setup  # noqa: F401 (BOOKKEEPING: re-export)
-from .batch import to_torch
 from .buffer import ReplayBuffer
-from .sac import SAC, resolve_device
+from ..tensors import policy_inputs, resolve_device
+from .sac import SAC
 
 TRAIN_COLUMNS = EPISODE_COLUMNS + ["train_step", "updates", "alpha", "critic_loss", "actor_loss"]
 EVAL_COLUMNS = EPISODE_COLUMNS + ["train_step"]
@@ -48,6 +48,7 @@ KEEP_CHECKPOINTS = 3
 
 class Trainer:
     def __init__(self, cfg: TrainConfig, out: str | Path, resume: bool = False, force: bool = False, progress: bool = True):
+        self.method = get_method(cfg.method)  # the registry checks the name, before anything is written
         self.cfg = cfg.validate()
         self.out = Path(out)
         self.progress = progress
@@ -333,7 +334,7 @@ class Trainer:
             actions = self.rng.uniform(-1.0, 1.0, (env.n, 2))
         else:
             actions = np.zeros((env.n, 2))
-            actions[live] = sac.act(to_torch(obs, cfg.method, self.device, rows=live))
+            actions[live] = sac.act(policy_inputs(obs, cfg.method, self.device, rows=live))
         res = env.step(actions)
         self._episode_actions.append(actions)
         buf.add_step(self._rows, actions, res)
