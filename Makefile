@@ -10,6 +10,14 @@ METHOD ?= truesvo
 STEPS  ?= 100000
 ARGS   ?=
 RUN     = runs/$(SCENARIO)-$(METHOD)-s$(SEED)
+# make eval / make voi: the run trained here if it has a best.pt, else the committed checkpoint of that name.
+CHECKPOINT ?= $(firstword $(wildcard $(RUN)/best.pt) checkpoints/$(SCENARIO)-$(METHOD)-s$(SEED)/best.pt)
+# Their outputs: beside a checkpoint under runs/, else under out/ (the committed checkpoints/ stay as they are).
+EVAL_DIR ?= $(if $(filter runs/%,$(CHECKPOINT)),$(patsubst %/,%,$(dir $(CHECKPOINT))),out/$(notdir $(patsubst %/,%,$(dir $(CHECKPOINT)))))
+# Where pip takes torch from: empty = PyPI (on Linux the CUDA build, several GB); the CPU build:
+# make install TORCH_INDEX=https://download.pytorch.org/whl/cpu
+TORCH_INDEX ?=
+TORCH_REQ := $(shell grep -o '"torch[^"]*"' pyproject.toml | tr -d '"')
 # Stage 2 (make recog-bottleneck / recog-merge): the decision checkpoint the pipeline starts from.
 DECISION ?= checkpoints/$(SCENARIO)-truesvo-s0/best.pt
 SAMPLES ?= 800000
@@ -17,21 +25,27 @@ WORKERS ?= 2
 RECOG_UPDATES ?= 150000
 RECOG_OUT ?= runs/recog-$(SCENARIO)
 
-.PHONY: help install test test-all networks check-networks rollout render bench train-bottleneck train-merge eval voi seeds recog recog-bottleneck recog-merge clean
+.PHONY: help install test test-fast test-all networks check-networks rollout render bench train-bottleneck train-merge eval voi check-checkpoint seeds recog recog-bottleneck recog-merge clean
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-18s %s\n", $$1, $$2}'
+	@echo "Variables (VAR=value on the command line), now: SCENARIO=$(SCENARIO) METHOD=$(METHOD) SEED=$(SEED) EPISODES=$(EPISODES)"
+	@echo "  STEPS=$(STEPS) CHECKPOINT=$(CHECKPOINT) EVAL_DIR=$(EVAL_DIR) TORCH_INDEX=$(TORCH_INDEX)"
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
+	$(if $(TORCH_INDEX),$(PY) -m pip install --quiet '$(TORCH_REQ)' --index-url $(TORCH_INDEX))
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-install: $(STAMP)  ## create .venv and install sumo-svo with its dependencies (CPU torch)
+install: $(STAMP)  ## create .venv and install sumo-svo with its dependencies (torch from PyPI, or from TORCH_INDEX if set)
 
 test: $(STAMP)  ## run the test suite (all but the `expensive` tests)
 	$(PY) -m pytest -q
+
+test-fast: $(STAMP)  ## the tests that need no SUMO or netconvert (seconds): all but `sumo` and `expensive`
+	$(PY) -m pytest -q -m 'not sumo and not expensive'
 
 test-all: $(STAMP)  ## run every test, the expensive learning checks included
 	$(PY) -m pytest -q -m ''
@@ -59,11 +73,14 @@ train-bottleneck: $(STAMP)  ## train the decision policy on the bottleneck (METH
 train-merge: $(STAMP)  ## the same on the merge scenario
 	$(VENV)/bin/sumo-svo train --scenario merge --method $(METHOD) --seed $(SEED) --steps $(STEPS) --out runs/merge-$(METHOD)-s$(SEED) --resume $(ARGS)
 
-eval: $(STAMP)  ## evaluate $(RUN)/best.pt on SCENARIO: EPISODES episodes at 20 agents -> $(RUN)/eval-200.csv
-	$(VENV)/bin/sumo-svo eval --checkpoint $(RUN)/best.pt --scenario $(SCENARIO) --episodes $(EPISODES) --agents 20 --seed $(SEED) --csv $(RUN)/eval-$(EPISODES).csv
+eval: $(STAMP) check-checkpoint  ## evaluate CHECKPOINT (runs/SCENARIO-METHOD-sSEED/best.pt if trained here, else the committed checkpoints/SCENARIO-METHOD-sSEED/best.pt) on its scenario: EPISODES episodes at 20 agents -> EVAL_DIR/eval-EPISODES.csv
+	$(VENV)/bin/sumo-svo eval --checkpoint $(CHECKPOINT) --episodes $(EPISODES) --agents 20 --seed $(SEED) --csv $(EVAL_DIR)/eval-$(EPISODES).csv $(ARGS)
 
-voi: $(STAMP)  ## value of SVO information of $(RUN)/best.pt: true vs constant:0.5, noise, none on the same EPISODES seeds -> $(RUN)/voi/
-	$(VENV)/bin/sumo-svo voi --checkpoint $(RUN)/best.pt --scenario $(SCENARIO) --episodes $(EPISODES) --agents 20 --seed $(SEED) --out $(RUN)/voi
+voi: $(STAMP) check-checkpoint  ## value of SVO information of CHECKPOINT (as for eval): true vs constant:0.5, noise, none on the same EPISODES seeds -> EVAL_DIR/voi/
+	$(VENV)/bin/sumo-svo voi --checkpoint $(CHECKPOINT) --episodes $(EPISODES) --agents 20 --seed $(SEED) --out $(EVAL_DIR)/voi $(ARGS)
+
+check-checkpoint:
+	@test -f "$(CHECKPOINT)" || { echo "make: no checkpoint $(CHECKPOINT): train it (make train-$(SCENARIO) METHOD=$(METHOD) SEED=$(SEED)) or pass CHECKPOINT=path/best.pt (committed ones: ls checkpoints/)" >&2; exit 2; }
 
 # Over training seeds (issue: every claim over more than one training seed): scripts/seeds.py.
 SEEDS ?= 0 1 2
