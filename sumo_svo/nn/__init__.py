@@ -1,2 +1,3 @@
-"""Neural networks: DeepSet element encoders, the attention encoder of an agent's observation, and the
-SAC actor and critics of the decision policy (the recognition network joins in a later stage)."""
+"""Neural networks: DeepSet element encoders and the attention encoder of an agent's observation
+(encoders.py), the decision policy's actor and twin critics (decision.py), and the stage-2 recognition
+network (recognition.py)."""

@@ -1,2 +1,3 @@
-"""Reinforcement learning: the SVO input sources and reward choice per method, the replay buffer,
-shared-parameter SAC and the training loop."""
+"""Training the decision policy (stage 1): the replay memory (buffer.py), the learner (sac.py,
+shared-parameter SAC) and the training loop with its checkpoints and evaluations (trainer.py). What a
+method changes (its SVO inputs, its training reward) is declared in methods.py and svo_sources.py."""
