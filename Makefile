@@ -2,7 +2,11 @@
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
-STAMP  := $(VENV)/.installed
+# Extras installed into .venv (CI adds ray, for the Ray backend's tests: .ci/run). The stamp names them, so
+# another EXTRAS installs again.
+EXTRAS ?= dev
+comma  := ,
+STAMP  := $(VENV)/.installed-$(subst $(comma),-,$(EXTRAS))
 SCENARIO ?= bottleneck
 EPISODES ?= 200
 SEED   ?= 0
@@ -25,7 +29,7 @@ WORKERS ?= 2
 RECOG_UPDATES ?= 150000
 RECOG_OUT ?= runs/recog-$(SCENARIO)
 
-.PHONY: help install test test-fast test-all networks check-networks rollout render bench train-bottleneck train-merge eval voi check-checkpoint seeds recog recog-bottleneck recog-merge clean
+.PHONY: help install test test-fast test-all networks check-networks rollout render bench train-bottleneck train-merge eval voi check-checkpoint seeds sweep-quick recog recog-bottleneck recog-merge clean
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-18s %s\n", $$1, $$2}'
@@ -36,7 +40,7 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(if $(TORCH_INDEX),$(PY) -m pip install --quiet '$(TORCH_REQ)' --index-url $(TORCH_INDEX))
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet -e '.[$(EXTRAS)]'
 	touch $(STAMP)
 
 install: $(STAMP)  ## create .venv and install sumo-svo with its dependencies (torch from PyPI, or from TORCH_INDEX if set)
@@ -82,7 +86,7 @@ voi: $(STAMP) check-checkpoint  ## value of SVO information of CHECKPOINT (as fo
 check-checkpoint:
 	@test -f "$(CHECKPOINT)" || { echo "make: no checkpoint $(CHECKPOINT): train it (make train-$(SCENARIO) METHOD=$(METHOD) SEED=$(SEED)) or pass CHECKPOINT=path/best.pt (committed ones: ls checkpoints/)" >&2; exit 2; }
 
-# Over training seeds (issue: every claim over more than one training seed): scripts/seeds.py.
+# Over training seeds (issue: every claim over more than one training seed): `sumo-svo sweep` of one scenario.
 SEEDS ?= 0 1 2
 EVAL_SEED ?= 0
 SVO ?= random
@@ -91,8 +95,11 @@ SEED_METHODS ?= truesvo macad
 SEED_REFERENCE ?= $(lastword $(SEED_METHODS))
 
 seeds: $(STAMP)  ## SEED_METHODS (truesvo macad) on SCENARIO for each of SEEDS (SVO=random|choice:0,1; JOBS processes at a time): train or resume (a committed checkpoints/<run> of the same recipe is used as is), evaluate best.pt on EPISODES paired episodes (TrueSVO: true and noise), then the over-seeds tables runs/seeds-SCENARIO[-tag].md
-	$(PY) scripts/seeds.py --scenario $(SCENARIO) --seeds $(SEEDS) --methods $(SEED_METHODS) --reference $(SEED_REFERENCE) \
+	$(VENV)/bin/sumo-svo sweep --scenarios $(SCENARIO) --seeds $(SEEDS) --methods $(SEED_METHODS) --reference $(SEED_REFERENCE) \
 	  --steps $(STEPS) --svo $(SVO) --episodes $(EPISODES) --eval-seed $(EVAL_SEED) --jobs $(JOBS) $(ARGS)
+
+sweep-quick: $(STAMP)  ## `sumo-svo sweep --quick`: truesvo and macad on the bottleneck at tiny budgets, trained and evaluated in a few minutes (runs/*-quick-s0)
+	$(VENV)/bin/sumo-svo sweep --quick $(ARGS)
 
 recog: $(STAMP)  ## stage 2 on SCENARIO from DECISION: collect SAMPLES, train the 3 recognition variants, evaluate Recog vs the controls
 	$(VENV)/bin/sumo-svo collect --checkpoint $(DECISION) --scenario $(SCENARIO) --samples $(SAMPLES) --workers $(WORKERS) --out data/$(SCENARIO)

@@ -1,4 +1,4 @@
-"""`sumo-svo` command line: netgen, rollout, render, train, eval, voi, collect, train-recog, table, plot."""
+"""`sumo-svo` command line: netgen, rollout, render, train, eval, voi, collect, train-recog, table, plot, sweep."""
 from __future__ import annotations
 
 import argparse
@@ -213,6 +213,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     source = parse_source(args.neighbour_svo) if args.neighbour_svo else None  # bad specs fail before SUMO starts
     scenario_meta = checkpoint_scenario(args, "eval")
     cfg = env_config(args)
+    if args.workers > 1 or args.ray_address:
+        return eval_on_pool(args, cfg, scenario_meta)
     env = SVOEnv(cfg)
     try:
         net, train_cfg = load_policy(args.checkpoint, args.device, env)
@@ -231,13 +233,36 @@ def cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def eval_on_pool(args: argparse.Namespace, cfg: EnvConfig, scenario_meta: dict) -> int:
+    """`eval --workers N` / `--ray-address`: the episodes split over a pool, the same rows as one worker."""
+    from .checkpoint import read_manifest, sha256
+    from .experiments.episodes import EvaluationFailed, parallel_eval
+    from .pool import make_pool
+
+    method = read_manifest(Path(args.checkpoint))["config"]["method"]
+    meta = {"checkpoint": str(args.checkpoint), "checkpoint_sha256": sha256(Path(args.checkpoint)), **scenario_meta}
+    with make_pool(args.workers, args.ray_address) as pool:
+        try:
+            rows = parallel_eval(pool, cfg.to_dict(), args.checkpoint, args.neighbour_svo, args.episodes, args.seed,
+                                 args.csv, args.agents_csv, args.steps_csv, args.device, args.threads, meta)
+        except EvaluationFailed as exc:
+            print(f"sumo-svo: error: {exc}", file=sys.stderr)
+            return 1
+    errors = [r["recog_error"] for r in rows if isinstance(r["recog_error"], float) and r["recog_error"] == r["recog_error"]]
+    if errors:
+        print(f"  recognition error (mean |phi_hat - phi|, chance 0.25): {sum(errors) / len(errors):.4f}")
+    print_summary(f"{args.checkpoint} ({method}) on {cfg.scenario}, {args.episodes} episodes at {args.agents or '8-20'} "
+                  f"agents, svo {cfg.svo}, neighbour SVOs {rows[0]['neighbour_svo']}, {args.workers} workers:", rows)
+    return 0
+
+
 def cmd_collect(args: argparse.Namespace) -> int:
     from .recognition.collect import collect
 
     checkpoint_scenario(args, "collect")
     collect(args.checkpoint, args.scenario, args.samples, args.out, seed=args.seed, workers=args.workers,
             episodes_per_shard=args.episodes_per_shard, stochastic=args.stochastic, env_overrides=args.set,
-            progress=not args.quiet)
+            progress=not args.quiet, ray_address=args.ray_address)
     return 0
 
 
@@ -395,6 +420,13 @@ def add_torch_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true")
 
 
+def add_pool_args(p: argparse.ArgumentParser, workers_help: str) -> None:
+    p.add_argument("--workers", type=int, default=1, help=workers_help)
+    p.add_argument("--ray-address", metavar="auto|HOST:PORT|local",
+                   help="run the workers as Ray tasks (pip install -e '.[ray]'): 'auto' or HOST:PORT joins a running "
+                        "cluster (`ray start --head`), 'local' starts Ray on this machine; default: local processes")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sumo-svo", description="Multi-agent driving with social value orientation on SUMO")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -449,6 +481,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="what fills the neighbours' SVO inputs: true | constant:X | noise | none | recog:PATH | recog-mean:PATH "
                         "(default: the method's training source; the ego's own slot always follows the method)")
     add_torch_args(p)
+    add_pool_args(p, "episodes split over N processes (one SUMO each); the rows do not depend on it")
     p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser("collect", help="collect the recognition dataset from rollouts of a decision policy (stage 2)")
@@ -458,7 +491,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=int, default=800_000, help="agent-decisions to store (default 800,000, the authors')")
     p.add_argument("--out", required=True, help="dataset folder (shards + manifest.json)")
     p.add_argument("--seed", type=int, default=0, help="episode k is reset with seed SEED + k")
-    p.add_argument("--workers", type=int, default=1, help="parallel processes (one SUMO each); the data do not depend on it")
+    add_pool_args(p, "parallel processes (one SUMO each); the data do not depend on it")
     p.add_argument("--episodes-per-shard", type=int, default=10)
     p.add_argument("--stochastic", action="store_true", help="sample actions instead of the deterministic policy")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help=ENV_SET_HELP)
@@ -494,7 +527,73 @@ def build_parser() -> argparse.ArgumentParser:
     add_torch_args(p)
     p.set_defaults(func=cmd_voi)
     add_analysis_parsers(sub)
+    add_sweep_parser(sub)
     return parser
+
+
+def add_sweep_parser(sub) -> None:
+    p = sub.add_parser("sweep", help="train and evaluate a grid of runs (methods x scenarios x seeds x recipes) on a pool; "
+                                     "resumes, reuses committed runs of the same recipe, writes the over-seeds tables")
+    p.add_argument("--grid", metavar="FILE.toml", help="the grid (sumo_svo/experiments/grid.py shows the keys); the options "
+                                                       "below override its values")
+    p.add_argument("--quick", action="store_true",
+                   help="tiny budgets: truesvo and macad on the bottleneck, seed 0, 300 decisions, 4 evaluation episodes "
+                        "(a few minutes; runs/<name>-quick-s0)")
+    p.add_argument("--methods", nargs="+")
+    p.add_argument("--scenarios", nargs="+")
+    p.add_argument("--seeds", type=int, nargs="+")
+    p.add_argument("--steps", type=int, help="training budget in decisions (default 100,000)")
+    p.add_argument("--svo", type=parse_svo, help="training and evaluation SVOs: random (default) or choice:a,b,...")
+    p.add_argument("--episodes", type=int, help="paired evaluation episodes per run (default 200)")
+    p.add_argument("--eval-seed", type=int, help="evaluation episode k uses seed EVAL_SEED + k (default 0)")
+    p.add_argument("--agents", type=int, help="agents per evaluation episode (default 20)")
+    p.add_argument("--reference", help="the tables' reference method (default: the last method)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="training override added to every recipe (as sumo-svo train --set, e.g. env.reward.speed=0.1)")
+    p.add_argument("--jobs", "--workers", dest="workers", type=int, default=2, help="runs at a time (default 2)")
+    p.add_argument("--ray-address", metavar="auto|HOST:PORT|local",
+                   help="run the tasks on Ray (pip install -e '.[ray]'): 'auto' or HOST:PORT joins a cluster started with "
+                        "`ray start --head`, 'local' starts Ray here; default: local processes")
+    p.add_argument("--runs", default="runs", help="folder of the run folders and tables")
+    p.add_argument("--checkpoints", default="checkpoints", help="committed runs that are used as is when of the same recipe")
+    p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples of the tables")
+    p.add_argument("--dry-run", action="store_true", help="print what would run and stop")
+    p.set_defaults(func=cmd_sweep)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .experiments.grid import QUICK_SET, Grid
+    from .pool import make_pool
+    from .experiments.sweep import Commands, plan, run_sweep
+
+    if args.quick:
+        grid = Grid(methods=["truesvo", "macad"], scenarios=["bottleneck"], seeds=[0], recipes={"quick": list(QUICK_SET)},
+                    steps=300, episodes=4)
+        if args.resamples == 10_000:
+            args.resamples = 1000
+    else:
+        grid = Grid.from_toml(args.grid) if args.grid else Grid()
+    for key in ("methods", "scenarios", "seeds", "steps", "svo", "episodes", "eval_seed", "agents", "reference"):
+        if getattr(args, key) is not None:
+            setattr(grid, key, getattr(args, key))
+    if args.set:
+        grid.recipes = {name: [*sets, *args.set] for name, sets in grid.recipes.items()}
+    grid = grid.validate()
+    commands = Commands(main, train_config_of)
+    if args.dry_run:
+        p = plan(grid, commands, Path(args.runs), Path(args.checkpoints), args.workers, args.resamples)
+        for task in p.tasks:
+            print(f"{task.name}: sumo-svo {' '.join(task.args[1])}")
+            for follow in p.follow_ups.get(task.name, []):
+                print(f"  then {follow.name}: sumo-svo {' '.join(follow.args[1])}")
+        return 0
+    with make_pool(args.workers, args.ray_address) as pool:
+        return run_sweep(grid, commands, pool, args.runs, args.checkpoints, args.resamples)
+
+
+def train_config_of(argv: list[str]):
+    """The TrainConfig `sumo-svo train ARGV...` trains (argv without the leading "train")."""
+    return train_config(build_parser().parse_args(argv))
 
 
 _IO_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOENT, errno.EISDIR,

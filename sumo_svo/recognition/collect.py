@@ -92,6 +92,17 @@ def _run_chunk(job: tuple[int, int, int, str]) -> dict:
     return info
 
 
+def _pool_chunk(setup: tuple[dict, str, bool, int], job: tuple[int, int, int, str]) -> dict:
+    """Pool task: one chunk, in a worker that keeps its environment and policy for the next chunks."""
+    if _WORKER.get("setup") != setup:
+        if "env" in _WORKER:
+            _WORKER["env"].close()
+        _WORKER.clear()
+        _setup(*setup)
+        _WORKER["setup"] = setup
+    return _run_chunk(job)
+
+
 def _finished_chunk(folder: Path, chunk: int) -> dict | None:
     meta = folder / f"shard-{chunk:05d}.json"
     if not meta.exists():
@@ -107,8 +118,9 @@ def _finished_chunk(folder: Path, chunk: int) -> dict | None:
 
 def collect(checkpoint: str | Path, scenario: str, samples: int, out: str | Path, seed: int = 0, workers: int = 1,
             episodes_per_shard: int = 10, stochastic: bool = False, env_overrides: list[str] | None = None,
-            progress: bool = True) -> dict:
-    """Collect `samples` samples into `out`; returns the manifest."""
+            progress: bool = True, ray_address: str | None = None) -> dict:
+    """Collect `samples` samples into `out`; returns the manifest. More than one worker, or a
+    `ray_address`, runs the chunks on the shared pool (sumo_svo.pool: local processes or Ray)."""
     from ..checkpoint import read_manifest as read_ckpt_manifest
     from ..config import TrainConfig, apply_overrides
 
@@ -173,7 +185,7 @@ def collect(checkpoint: str | Path, scenario: str, samples: int, out: str | Path
         def job(c: int) -> tuple[int, int, int, str]:
             return c, episodes_per_shard, seed, str(out)
 
-        if workers == 1:
+        if workers == 1 and not ray_address:
             _setup(env_cfg.to_dict(), str(checkpoint), stochastic, 1)
             try:
                 c = resumed
@@ -182,16 +194,25 @@ def collect(checkpoint: str | Path, scenario: str, samples: int, out: str | Path
             finally:
                 _WORKER.pop("env").close()
         else:
-            import multiprocessing as mp
+            import itertools
 
-            ctx = mp.get_context("spawn")  # fresh processes: each owns its libsumo
-            with ctx.Pool(workers, initializer=_setup, initargs=(env_cfg.to_dict(), str(checkpoint), stochastic, 1)) as pool:
-                pending = {c: pool.apply_async(_run_chunk, (job(c),)) for c in range(resumed, resumed + workers)}
-                c = resumed
-                while not accept(pending.pop(c).get()):  # results in chunk order, whatever finishes first
-                    pending[c + workers] = pool.apply_async(_run_chunk, (job(c + workers),))
-                    c += 1
-                pool.terminate()
+            from ..pool import Task, make_pool
+
+            setup = (env_cfg.to_dict(), str(checkpoint), stochastic, 1)
+            tasks = (Task(f"chunk {c}", _pool_chunk, (setup, job(c)), fresh=False) for c in itertools.count(resumed))
+            finished: dict[int, dict] = {}
+            c, enough = resumed, False
+            with make_pool(workers, ray_address) as pool:
+                for outcome in pool.run(tasks):  # endless: stopped once enough samples are in
+                    if not outcome.ok:
+                        raise DatasetError(f"collect {outcome.task.name} {outcome.status} after {outcome.attempts} tries; "
+                                           f"the finished chunks are kept, rerun to resume:\n{outcome.error}")
+                    finished[outcome.value["chunk"]] = outcome.value
+                    while c in finished and not enough:  # accepted in chunk order, whatever finishes first
+                        enough = accept(finished.pop(c))
+                        c += 1
+                    if enough:
+                        break
         for tmp in out.glob("*.tmp"):  # shards of chunks stopped in flight
             tmp.unlink(missing_ok=True)
     bar.close()

@@ -1,0 +1,205 @@
+"""Train and evaluate a run grid on a pool (`sumo-svo sweep`), resuming whatever was started before.
+
+- Run folders: <runs>/<run name> (grid.py). A folder with a config.json is resumed (`sumo-svo train
+  --resume`: nothing to do when it is complete). A run missing there whose folder is committed under
+  <checkpoints>/ (best.pt, config.json) is evaluated from there instead of trained again, but only when
+  it was trained with this recipe: the same learned config and budget (grid.committed_differences;
+  bookkeeping differences such as eval_episodes are printed and noted under the tables).
+- Every training is one pool task in a process of its own (one SUMO each), with one torch thread when
+  several run at a time; a run's evaluation is queued as soon as its training ends, so an interrupted
+  sitting keeps every finished run's numbers. A failed task is retried once, then reported by name with
+  its log, and stops nothing else; a training stopped by Ctrl-C with a checkpoint is reported as stopped
+  (the same command resumes it).
+- Evaluation: `sumo-svo voi --reuse` of best.pt on `episodes` episodes from `eval_seed` (the same seeds
+  for every run: paired) with the method's own training source (TrueSVO: `true` and `noise`, its value
+  of information), into <run>/voi/; the task sends the CSVs' text back and <run>/eval-<episodes>.csv is
+  written from that of the method's own source.
+- Tables (<runs>/seeds-<scenario><svo tag>[-<recipe>].md, written atomically): the over-seeds table of
+  the methods against the reference, and `true` against `noise` for the methods trained with true SVOs.
+
+Exit status: 0 when everything finished, 1 when a task failed or a table could not be made, 130 when
+nothing failed but a training was stopped (resumable).
+"""
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError
+from .grid import Grid, Run, committed_differences, svo_tag
+from ..pool import Outcome, Pool, Task, TaskStopped
+
+STOPPED = 130
+"""`sumo-svo train`'s exit status when it stopped on SIGINT/SIGTERM after saving a checkpoint."""
+
+
+def _say(text: str) -> None:
+    print(f"[sweep] {text}", flush=True)
+
+
+@dataclass(frozen=True)
+class Commands:
+    """The CLI entry points a sweep drives, handed over by the CLI (this layer sits below it)."""
+
+    main: Callable[[list[str]], int]
+    """`sumo_svo.cli.main`: run in the workers (a module-level function, pickled by reference)."""
+    train_config: Callable[[list[str]], Any]
+    """A `sumo-svo train ...` argv -> the TrainConfig that command trains (for the reuse check)."""
+
+
+def _cli(main: Callable[[list[str]], int], argv: list[str], cwd: str) -> int:
+    if not os.path.isdir(cwd):
+        raise ConfigError(f"this worker has no folder {cwd}: on a cluster, the checkout and the run folders must "
+                          "be on a file system every node sees at the same path")
+    os.chdir(cwd)
+    print("$ sumo-svo " + " ".join(argv), flush=True)
+    return main(argv)
+
+
+def train_task(main: Callable[[list[str]], int], argv: list[str], cwd: str) -> None:
+    """Pool task: `sumo-svo train ...` in this worker process."""
+    rc = _cli(main, argv, cwd)
+    if rc == STOPPED:
+        raise TaskStopped("stopped with a checkpoint (exit 130); the same command resumes it")
+    if rc != 0:
+        raise RuntimeError(f"sumo-svo train exited with status {rc}")
+
+
+def evaluate_task(main: Callable[[list[str]], int], argv: list[str], cwd: str, out: str,
+                  files: list[str]) -> dict[str, str]:
+    """Pool task: `sumo-svo voi ...` in this worker; returns {file name: CSV text} of `files` in `out`."""
+    rc = _cli(main, argv, cwd)
+    if rc != 0:
+        raise RuntimeError(f"sumo-svo voi exited with status {rc}")
+    return {name: (Path(out) / name).read_text(encoding="utf-8") for name in files}
+
+
+@dataclass
+class Plan:
+    """What the sweep will do: the first tasks, the evaluation that follows each training, notes."""
+
+    tasks: list[Task]
+    follow_ups: dict[str, list[Task]]
+    evaluations: dict[str, tuple[Run, Path]]  # task name -> (run, where eval-<episodes>.csv goes)
+    notes: list[tuple[str, str]]  # (table group, note)
+
+
+def _rel(path: Path) -> str:
+    try:
+        return str(path.resolve().relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
+def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers: int, resamples: int) -> Plan:
+    """The tasks of a sweep, with the reuse rules applied (see the module's docstring)."""
+    from ..methods import get_method
+    from ..voi import slug
+
+    runs, checkpoints = runs.resolve(), checkpoints.resolve()
+    cwd = os.getcwd()
+    threads = 1 if workers > 1 else None
+    tasks, follow_ups, evaluations, notes = [], {}, {}, []
+    for run in grid.runs():
+        folder, committed = runs / run.name, checkpoints / run.name
+        source = folder
+        if not (folder / "config.json").exists():
+            found = committed_differences(committed, run.wanted_config(commands.train_config))
+            if found is not None and not found[0]:
+                source = committed
+                if found[1]:
+                    notes.append((run.group, f"{run.name}: evaluated from {_rel(committed)} (selected with "
+                                  + ", ".join(f"{k}={a}" for k, (a, _) in found[1].items()) + ")"))
+                _say(f"{run.name}: using the committed {_rel(committed)}")
+            elif found is not None:
+                _say(f"{run.name}: {_rel(committed)} was trained otherwise ("
+                     + ", ".join(f"{k}: {a} -> {b}" for k, (a, b) in found[0].items()) + f"); training into {_rel(folder)}")
+        method = get_method(run.method)
+        sources = ["true", "noise"] if method.training_source == "true" else [method.training_source]
+        voi = folder / "voi"
+        argv = ["voi", "--checkpoint", str(source / "best.pt"), "--scenario", run.scenario, "--svo", grid.svo,
+                "--episodes", str(grid.episodes), "--agents", str(grid.agents), "--seed", str(grid.eval_seed),
+                "--sources", *sources, "--reuse", "--out", str(voi), "--quiet", "--resamples", str(resamples)]
+        log = str(runs / f"{run.name}.log")
+        evaluation = Task(f"{run.name} evaluation", evaluate_task, (commands.main, argv, cwd, str(voi), [f"eval-{slug(s)}.csv" for s in sources]),
+                          log=log)
+        evaluations[evaluation.name] = (run, folder / f"eval-{grid.episodes}.csv")
+        if source is folder:
+            training = Task(f"{run.name} training", train_task, (commands.main, run.train_argv(folder, threads), cwd), log=log)
+            tasks.append(training)
+            follow_ups[training.name] = [evaluation]
+        else:
+            tasks.append(evaluation)
+    return Plan(tasks, follow_ups, evaluations, notes)
+
+
+def run_sweep(grid: Grid, commands: Commands, pool: Pool, runs: str | Path = "runs",
+              checkpoints: str | Path = "checkpoints", resamples: int = 10_000) -> int:
+    """Train and evaluate every run of `grid` on `pool`, then write the tables; returns the exit status."""
+    from ..checkpoint import atomic_write_bytes
+
+    grid = grid.validate()
+    runs, checkpoints = Path(runs), Path(checkpoints)
+    runs.mkdir(parents=True, exist_ok=True)
+    p = plan(grid, commands, runs, checkpoints, pool.workers, resamples)
+    _say(f"{len(grid.runs())} runs, {len(p.tasks)} task(s) to start on {pool.workers} worker(s) ({type(pool).__name__})")
+    failed, stopped = [], []
+
+    def then(outcome: Outcome) -> list[Task]:
+        return p.follow_ups.get(outcome.task.name, [])
+
+    for outcome in pool.run(p.tasks, then):
+        name, log = outcome.task.name, outcome.task.log
+        if outcome.status == "stopped":
+            _say(f"{name}: stopped ({outcome.error}); see {log}")
+            stopped.append(name)
+            continue
+        if not outcome.ok:
+            last = outcome.error.strip().splitlines()[-1] if outcome.error.strip() else "no message"
+            _say(f"{name}: FAILED after {outcome.attempts} tries ({last}); see {log}")
+            failed.append(name)
+            continue
+        if name in p.evaluations:
+            run, dst = p.evaluations[name]
+            first = next(iter(outcome.value))  # the method's own training source comes first
+            atomic_write_bytes(dst, outcome.value[first].encode("utf-8"))
+        _say(f"{name}: done")
+
+    status = tables(grid, runs, p.notes, resamples)
+    if failed:
+        _say(f"{len(failed)} task(s) failed: {', '.join(failed)}")
+        return 1
+    if stopped:
+        _say(f"{len(stopped)} task(s) stopped: {', '.join(stopped)}; run the same command again to resume")
+        return STOPPED
+    return status
+
+
+def tables(grid: Grid, runs: Path, notes: list[tuple[str, str]], resamples: int) -> int:
+    """The over-seeds tables of each scenario and recipe; 1 when one could not be made."""
+    from ..analysis.seeds import runner_tables
+    from ..checkpoint import atomic_write_bytes
+
+    status = 0
+    for scenario in grid.scenarios:
+        for recipe in grid.recipes:
+            run0 = Run(scenario, grid.methods[0], grid.seeds[0], recipe, grid)
+            tag = svo_tag(grid.svo) + ("" if recipe == "default" else f"-{recipe}")
+            try:
+                text = runner_tables(runs, Path(scenario).name, grid.methods, grid.seeds, tag=tag, episodes=grid.episodes,
+                                     reference=grid.reference, resamples=resamples)
+            except ConfigError as exc:
+                print(f"[sweep] no table for {run0.group}: {exc}", file=sys.stderr, flush=True)
+                status = 1
+                continue
+            mine = [n for group, n in notes if group == run0.group]
+            text += ("\n\n" + "\n".join(f"- {n}" for n in mine) if mine else "") + "\n"
+            out = runs / f"seeds-{run0.group}.md"
+            atomic_write_bytes(out, text.encode("utf-8"))
+            print(text, flush=True)
+            _say(f"tables: {_rel(out)}")
+    return status

@@ -1,0 +1,339 @@
+"""One pool of worker processes for independent jobs (training runs of a grid, evaluation episodes,
+rollout collection), with two backends: local processes (the default, no dependency beyond the
+standard library) and Ray tasks (`pip install -e '.[ray]'`, `--ray-address` for a cluster).
+
+What holds whatever the backend:
+- every task runs in a worker process of its own choosing that runs one task at a time, so each task
+  owns its libsumo (libsumo holds one simulation per process); a `fresh` task gets a process that runs
+  nothing else (training: its replay memory and torch settings die with it), other tasks may share a
+  worker with earlier ones (evaluation and collection chunks, which cache their environment);
+- at most `workers` tasks run at a time; outcomes come back as each task ends (`Pool.run` yields
+  them), values pickled back to the caller (e.g. CSV rows);
+- a task that raises or whose process dies is run once more, then reported failed by name with the
+  error's text; a task that stops on SIGINT/SIGTERM (or raises `TaskStopped`) is reported stopped and
+  is not retried (its run resumes from its checkpoint);
+- a first Ctrl-C in the caller starts nothing new and waits for the running tasks (a training saves a
+  checkpoint and stops: the local workers share the terminal's signal; Ray tasks are cancelled), a
+  second one abandons them.
+
+Imports nothing of the package but errors: the experiment runner, `eval --workers` and the recognition
+collection all build on it.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import traceback
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+from .errors import ConfigError
+
+ATTEMPTS = 2
+"""Tries per task: one retry after a failure."""
+
+
+class TaskStopped(Exception):
+    """Raised by a task that stopped on request after saving its state: resumable, not a failure."""
+
+
+@dataclass(frozen=True)
+class Task:
+    """One job. `fn` must be a module-level function (it is pickled by reference) and `args` picklable."""
+
+    name: str
+    fn: Callable[..., Any]
+    args: tuple = ()
+    log: str | None = None
+    """Append the task's stdout and stderr (file-descriptor level, so SUMO's own output too) to this file."""
+    fresh: bool = True
+    """Run in a process that runs nothing else; False lets a worker run it after other such tasks."""
+
+
+@dataclass
+class Outcome:
+    task: Task
+    status: str  # "done" | "failed" | "stopped"
+    value: Any = None
+    error: str = ""
+    attempts: int = 1
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "done"
+
+
+@contextlib.contextmanager
+def _redirected(log: str | None):
+    """stdout and stderr of this process (Python's and the C level's) appended to `log`."""
+    if not log:
+        yield
+        return
+    os.makedirs(os.path.dirname(os.path.abspath(log)), exist_ok=True)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    try:
+        os.dup2(fd, 1)
+        os.dup2(fd, 2)
+        yield
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for f in (fd, *saved):
+            os.close(f)
+
+
+def execute(task: Task) -> tuple[str, Any]:
+    """Run one task in this process: ("done", value), ("stopped", message) or ("failed", traceback text)."""
+    try:
+        with _redirected(task.log):
+            if task.log:
+                print(f"\n[pool] {task.name}", flush=True)
+            value = task.fn(*task.args)
+        return "done", value
+    except (TaskStopped, KeyboardInterrupt) as exc:
+        return "stopped", str(exc) or "stopped"
+    except BaseException:  # noqa: BLE001 - reported to the caller by name, with the traceback
+        return "failed", traceback.format_exc()
+
+
+class Pool:
+    """The scheduling both backends share; a backend starts a task and waits for any one to end."""
+
+    def __init__(self, workers: int):
+        if workers < 1:
+            raise ConfigError(f"--workers/--jobs {workers}: need at least 1")
+        self.workers = workers
+
+    # backend
+    def _start(self, task: Task) -> None:
+        raise NotImplementedError
+
+    def _wait(self) -> tuple[Task, str, Any]:
+        raise NotImplementedError
+
+    def _interrupt(self) -> None:
+        """First Ctrl-C: ask the running tasks to stop (local workers already received the signal)."""
+
+    def _abandon(self) -> None:
+        """Second Ctrl-C: end the running tasks now."""
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self) -> "Pool":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def run(self, tasks: Iterable[Task], then: Callable[[Outcome], list[Task]] | None = None) -> Iterator[Outcome]:
+        """Run `tasks` (at most `workers` at a time, in order) and yield each outcome as its task ends, after
+        its retry. `then(outcome)` of a task that succeeded may return follow-up tasks, started before the
+        others still waiting. `tasks` is read lazily (it may be endless: stop iterating when done); tasks
+        still running when the caller stops iterating are abandoned."""
+        source = iter(tasks)
+        waiting: deque[Task] = deque()  # retries and follow-ups: before the rest of `source`
+        tries: dict[str, int] = {}
+        running = 0
+        stopping = False
+        try:
+            while True:
+                while not stopping and running < self.workers:
+                    task = waiting.popleft() if waiting else next(source, None)
+                    if task is None:
+                        break
+                    tries[task.name] = tries.get(task.name, 0) + 1
+                    self._start(task)
+                    running += 1
+                if not running:
+                    return
+                try:
+                    task, status, value = self._wait()
+                except KeyboardInterrupt:
+                    if stopping:
+                        raise
+                    stopping = True
+                    print(f"[pool] interrupted: waiting for the {running} running task(s) to stop (Ctrl-C again "
+                          "abandons them)", file=sys.stderr, flush=True)
+                    self._interrupt()
+                    continue
+                running -= 1
+                if status == "failed" and tries[task.name] < ATTEMPTS and not stopping:
+                    last = value.strip().splitlines()[-1] if value.strip() else "no message"
+                    print(f"[pool] {task.name}: failed ({last}); retrying once", file=sys.stderr, flush=True)
+                    waiting.appendleft(task)
+                    continue
+                outcome = Outcome(task, status, value if status == "done" else None,
+                                  "" if status == "done" else str(value), tries[task.name])
+                yield outcome
+                if outcome.ok and then is not None and not stopping:
+                    waiting.extendleft(reversed(then(outcome) or []))
+        finally:
+            if running:
+                self._abandon()
+
+    def map(self, tasks: list[Task]) -> list[Outcome]:
+        """All outcomes, in the order of `tasks`."""
+        by_name = {o.task.name: o for o in self.run(tasks)}
+        return [by_name[t.name] for t in tasks if t.name in by_name]
+
+
+# --- local processes ---------------------------------------------------------------------------------
+
+def _worker_main(conn) -> None:
+    """A local worker: run the tasks it is sent until told to stop; one that is `fresh` is its last."""
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, KeyboardInterrupt):
+            return
+        if task is None:
+            return
+        conn.send(execute(task))
+        if task.fresh:
+            return
+
+
+class LocalPool(Pool):
+    """Worker processes of this machine, started with the spawn method (fresh interpreters: nothing of
+    the parent's libsumo, torch or numba state is inherited)."""
+
+    def __init__(self, workers: int):
+        super().__init__(workers)
+        import multiprocessing as mp
+
+        self._ctx = mp.get_context("spawn")
+        self._idle: list = []  # (process, conn) of reusable workers without a task
+        self._busy: dict = {}  # conn -> (process, task)
+
+    def _spawn(self):
+        parent, child = self._ctx.Pipe()
+        proc = self._ctx.Process(target=_worker_main, args=(child,), daemon=True)
+        proc.start()
+        child.close()
+        return proc, parent
+
+    def _start(self, task: Task) -> None:
+        if task.fresh or not self._idle:
+            while self._idle and len(self._idle) + len(self._busy) >= self.workers:
+                self._retire(*self._idle.pop())
+            proc, conn = self._spawn()
+        else:
+            proc, conn = self._idle.pop()
+        conn.send(task)
+        self._busy[conn] = (proc, task)
+
+    def _retire(self, proc, conn) -> None:
+        with contextlib.suppress(OSError):
+            conn.send(None)
+        proc.join(timeout=10)
+        if proc.is_alive():
+            proc.terminate()
+        conn.close()
+
+    def _wait(self) -> tuple[Task, str, Any]:
+        from multiprocessing.connection import wait
+
+        sentinels = {proc.sentinel: conn for conn, (proc, _) in self._busy.items()}
+        ready = wait([*self._busy, *sentinels])
+        conn = next((r for r in ready if r in self._busy), None) or sentinels[ready[0]]
+        proc, task = self._busy.pop(conn)
+        try:
+            status, value = conn.recv() if conn.poll() else (None, None)
+        except (EOFError, OSError):
+            status = None
+        if status is None:  # the process died without an answer (a crash, the OOM killer, ...)
+            proc.join(timeout=5)
+            conn.close()
+            return task, "failed", f"its worker process died (exit code {proc.exitcode})"
+        if task.fresh:
+            proc.join(timeout=30)
+            conn.close()
+        else:
+            self._idle.append((proc, conn))
+        return task, status, value
+
+    def _abandon(self) -> None:
+        for conn, (proc, _) in list(self._busy.items()):
+            proc.terminate()
+            conn.close()
+        self._busy.clear()
+
+    def close(self) -> None:
+        while self._idle:
+            self._retire(*self._idle.pop())
+        self._abandon()
+
+
+# --- Ray ---------------------------------------------------------------------------------------------
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError("the Ray backend needs ray: pip install -e '.[ray]' (or leave out --ray-address)") from None
+    return ray
+
+
+class RayPool(Pool):
+    """Ray tasks, one CPU each. `address` None starts a local Ray on this machine (`workers` CPUs); "auto"
+    or "HOST:PORT" joins a running cluster (`ray start --head` ...): there the package must be installed
+    on every node and the run folders on a file system every node sees at the same path."""
+
+    def __init__(self, workers: int, address: str | None = None):
+        super().__init__(workers)
+        ray = _import_ray()
+        self._ray = ray
+        self._owner = not ray.is_initialized()
+        if self._owner:
+            kw = {"num_cpus": workers} if address is None else {"address": address}
+            ray.init(include_dashboard=False, logging_level="WARNING", **kw)
+        # max_calls=1: the worker process exits after the task (a fresh process); max_retries=0: retries
+        # are ours, the same for both backends.
+        self._fresh = ray.remote(num_cpus=1, max_calls=1, max_retries=0)(execute)
+        self._shared = ray.remote(num_cpus=1, max_retries=0)(execute)
+        self._refs: dict = {}  # ObjectRef -> Task
+
+    def _start(self, task: Task) -> None:
+        ref = (self._fresh if task.fresh else self._shared).remote(task)
+        self._refs[ref] = task
+
+    def _wait(self) -> tuple[Task, str, Any]:
+        ready, _ = self._ray.wait(list(self._refs), num_returns=1)
+        task = self._refs.pop(ready[0])
+        try:
+            status, value = self._ray.get(ready[0])
+        except self._ray.exceptions.TaskCancelledError:
+            return task, "stopped", "cancelled"
+        except self._ray.exceptions.RayError as exc:  # the worker died, the node was lost, ...
+            return task, "failed", f"{type(exc).__name__}: {exc}"
+        return task, status, value
+
+    def _interrupt(self) -> None:
+        for ref in self._refs:
+            self._ray.cancel(ref)  # a KeyboardInterrupt in the task: a training saves and stops
+
+    def _abandon(self) -> None:
+        for ref in self._refs:
+            self._ray.cancel(ref, force=True)
+        self._refs.clear()
+
+    def close(self) -> None:
+        if self._owner and self._ray.is_initialized():
+            self._ray.shutdown()
+
+
+def make_pool(workers: int, ray_address: str | None = None) -> Pool:
+    """The local pool, or Ray when a `ray_address` is given: "local" starts one on this machine, "auto" or
+    "HOST:PORT" joins a cluster."""
+    if ray_address:
+        return RayPool(workers, None if ray_address == "local" else ray_address)
+    return LocalPool(workers)

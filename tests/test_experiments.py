@@ -1,0 +1,184 @@
+"""The experiment machinery: the pool (local processes and Ray give the same outcomes), the run grid and
+its reuse rule, a sweep that trains, evaluates and resumes, and `eval --workers` giving the rows of one
+worker. Ray tests run where the `ray` extra is installed (`pip install -e '.[ray]'`, as CI does)."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import operator
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from sumo_svo.cli import main, train_config_of
+from sumo_svo.experiments.grid import Grid, Run, committed_differences, learns_own_reward_only, svo_tag
+from sumo_svo.experiments.sweep import Commands
+from sumo_svo.pool import LocalPool, Task, make_pool
+
+ROOT = Path(__file__).resolve().parents[1]
+COMMANDS = Commands(main, train_config_of)
+TINY_SET = ["model.d_vehicle=12", "model.d_svo=4", "model.point_hidden=8", "model.heads=2", "model.head_hidden=32",
+            "sac.learning_starts=40", "sac.batch_size=32", "sac.buffer_size=5000", "env.horizon=20", "env.n_agents=4",
+            "eval_episodes=1", "eval_agents=4", "checkpoint_every=25", "save_buffer=false"]
+
+
+def ray_or_skip():
+    try:
+        import ray
+    except ImportError:
+        pytest.skip("ray is not installed: pip install -e '.[ray]' to run the Ray backend's tests")
+    return ray
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    """One local Ray for the module's tests (the pools join it and leave it running)."""
+    ray = ray_or_skip()
+    if not ray.is_initialized():
+        ray.init(num_cpus=2, include_dashboard=False, logging_level="WARNING")
+    yield "local"
+    ray.shutdown()
+
+
+def rows(path: Path) -> list[dict]:
+    """A CSV's rows without the column that times the episode (the one thing a worker count changes)."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        body = [ln for ln in fh if not ln.startswith("#")]
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(body)]
+
+
+def pool_outcomes(pool, log: Path) -> dict:
+    tasks = [Task("ok", math.sqrt, (4.0,)), Task("bad", operator.truediv, (1, 0)), Task("dies", os._exit, (3,)),
+             Task("log", subprocess.call, (["echo", "to the log"],), log=str(log), fresh=False)]
+    seen = list(pool.run(tasks, then=lambda o: [Task("then", math.sqrt, (9.0,))] if o.task.name == "ok" else []))
+    return {o.task.name: (o.status, o.value, o.attempts) for o in seen}
+
+
+def test_the_local_pool_runs_follow_ups_retries_a_failure_once_and_names_it(tmp_path):
+    with LocalPool(2) as pool:
+        got = pool_outcomes(pool, tmp_path / "t.log")
+    assert got == {"ok": ("done", 2.0, 1), "then": ("done", 3.0, 1), "bad": ("failed", None, 2),
+                   "dies": ("failed", None, 2), "log": ("done", 0, 1)}  # a dead worker process is a failure too
+    assert "to the log" in (tmp_path / "t.log").read_text()  # the task's own output (fd level) goes to its log
+    import signal
+
+    with LocalPool(1) as pool:  # SIGINT in a task: stopped (resumable), not retried
+        [stopped] = pool.run([Task("stop", signal.raise_signal, (signal.SIGINT,))])
+    assert (stopped.status, stopped.attempts) == ("stopped", 1)
+
+
+def test_the_ray_pool_gives_the_local_pools_outcomes(tmp_path, local_ray):
+    with make_pool(2, local_ray) as pool:
+        assert type(pool).__name__ == "RayPool"
+        got = pool_outcomes(pool, tmp_path / "t.log")
+    assert got == {"ok": ("done", 2.0, 1), "then": ("done", 3.0, 1), "bad": ("failed", None, 2),
+                   "dies": ("failed", None, 2), "log": ("done", 0, 1)}
+    assert "to the log" in (tmp_path / "t.log").read_text()
+
+
+def test_a_grid_file_expands_into_named_runs_and_bad_files_say_what_is_wrong(tmp_path):
+    f = tmp_path / "grid.toml"
+    f.write_text('methods = ["truesvo", "macad"]\nscenarios = ["merge"]\nseeds = [0, 1]\nsvo = "choice:0,1"\n'
+                 '[recipes.default]\n[recipes.d15]\nset = ["env.reward.neighbour_distance=15"]\n')
+    grid = Grid.from_toml(f).validate()
+    names = [r.name for r in grid.runs()]
+    assert names[:2] == ["merge-truesvo-choice01-s0", "merge-macad-choice01-s0"] and len(names) == 8
+    assert "merge-macad-choice01-d15-s1" in names  # the committed runs' names: <scenario>-<method><svo tag>-<recipe>-s<seed>
+    assert svo_tag("random") == "" and svo_tag("choice:0,1") == "-choice01"
+    f.write_text('method = ["truesvo"]\n')
+    with pytest.raises(ValueError, match="unknown keys \\['method'\\]"):
+        Grid.from_toml(f)
+    with pytest.raises(ValueError, match="reference 'ownsvo'"):
+        Grid(reference="ownsvo").validate()
+
+
+def test_a_committed_run_is_reused_only_for_the_same_recipe(tmp_path):
+    def want(method="truesvo", steps=100, sets=()):
+        return Run("bottleneck", method, 0, "r", Grid(methods=[method], steps=steps, recipes={"r": list(sets)})) \
+            .wanted_config(COMMANDS.train_config)
+
+    def committed(name, cfg):
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / "best.pt").write_bytes(b"")
+        (folder / "config.json").write_text(json.dumps(cfg.to_dict()))
+        return folder
+
+    assert committed_differences(tmp_path / "absent", want()) is None
+    learned, kept = committed_differences(committed("same", want(sets=["eval_episodes=20"])), want())
+    assert learned == {} and kept == {"eval_episodes": (20, 50)}  # bookkeeping differs: reused, and said so
+    assert "total_steps" in committed_differences(committed("budget", want()), want(steps=200))[0]  # trained anew
+    d50 = want(sets=["env.reward.neighbour_distance=50"])
+    assert "env.reward.neighbour_distance" in committed_differences(committed("d50", d50), want())[0]
+    # MACAD learns its own reward: a setting that only mixes rewards does not make its run another recipe
+    macad_d50 = want("macad", sets=["env.reward.neighbour_distance=50"])
+    assert committed_differences(committed("macad", macad_d50), want("macad"))[0] == {}
+    assert learns_own_reward_only("macad") and not learns_own_reward_only("truesvo")
+
+
+@pytest.mark.sumo
+def test_a_sweep_trains_evaluates_then_resumes_with_nothing_to_do(tmp_path, capsys):
+    runs = tmp_path / "runs"
+    argv = ["sweep", "--methods", "macad", "--seeds", "0", "--steps", "50", "--episodes", "2", "--agents", "4",
+            "--runs", str(runs), "--checkpoints", str(tmp_path / "none"), "--resamples", "200", "--jobs", "1",
+            *[x for s in TINY_SET for x in ("--set", s)]]
+    assert main(argv) == 0, (runs / "bottleneck-macad-s0.log").read_text()
+    run = runs / "bottleneck-macad-s0"
+    assert len(rows(run / "eval-2.csv")) == 2 and (run / "best.pt").exists()
+    assert "macad (seed 0)" in (runs / "seeds-bottleneck.md").read_text()
+    before = (run / "voi" / "eval-none.csv").read_text()
+    capsys.readouterr()
+    assert main(argv) == 0  # the finished run: train --resume has nothing to do, voi --reuse reuses
+    assert (run / "voi" / "eval-none.csv").read_text() == before
+
+
+@pytest.mark.sumo
+def test_a_sweep_of_committed_runs_gives_the_same_rows_on_ray_as_on_local_processes(tmp_path, local_ray):
+    def sweep(runs: Path, *extra: str) -> Path:
+        argv = ["sweep", "--methods", "truesvo", "macad", "--seeds", "0", "--episodes", "2", "--agents", "8",
+                "--runs", str(runs), "--checkpoints", str(ROOT / "checkpoints"), "--resamples", "200", *extra]
+        assert main(argv) == 0
+        return runs
+
+    local, ray = sweep(tmp_path / "local"), sweep(tmp_path / "ray", "--ray-address", local_ray)
+    for name in ("bottleneck-truesvo-s0/eval-2.csv", "bottleneck-truesvo-s0/voi/eval-noise.csv", "bottleneck-macad-s0/eval-2.csv"):
+        assert len(rows(local / name)) == 2 and rows(local / name) == rows(ray / name), name
+    assert not (local / "bottleneck-truesvo-s0" / "best.pt").exists()  # the committed checkpoints were evaluated as they are
+
+
+@pytest.mark.sumo
+def test_eval_with_workers_gives_the_rows_of_one_worker(tmp_path):
+    ck = str(ROOT / "checkpoints" / "bottleneck-truesvo-s0" / "best.pt")
+    base = ["eval", "--checkpoint", ck, "--episodes", "4", "--agents", "8", "--seed", "5", "--quiet"]
+    assert main([*base, "--csv", str(tmp_path / "one.csv"), "--agents-csv", str(tmp_path / "one-agents.csv")]) == 0
+    assert main([*base, "--csv", str(tmp_path / "two.csv"), "--agents-csv", str(tmp_path / "two-agents.csv"),
+                 "--workers", "2"]) == 0
+    one = rows(tmp_path / "one.csv")
+    assert [r["episode"] for r in one] == ["0", "1", "2", "3"] and [r["seed"] for r in one] == ["5", "6", "7", "8"]
+    assert rows(tmp_path / "two.csv") == one
+    assert rows(tmp_path / "two-agents.csv") == rows(tmp_path / "one-agents.csv")
+    meta = [p.read_text().splitlines()[0] for p in (tmp_path / "one.csv", tmp_path / "two.csv")]
+    assert meta[0] == meta[1]  # the same metadata line: seed, config, checkpoint and its hash
+
+
+@pytest.mark.sumo
+def test_eval_on_ray_gives_the_rows_of_one_worker(tmp_path, local_ray):
+    ck = str(ROOT / "checkpoints" / "bottleneck-macad-s0" / "best.pt")
+    base = ["eval", "--checkpoint", ck, "--episodes", "4", "--agents", "8", "--seed", "2", "--quiet"]
+    assert main([*base, "--csv", str(tmp_path / "one.csv")]) == 0
+    assert main([*base, "--csv", str(tmp_path / "ray.csv"), "--workers", "2", "--ray-address", local_ray]) == 0
+    assert rows(tmp_path / "ray.csv") == rows(tmp_path / "one.csv") and len(rows(tmp_path / "one.csv")) == 4
+
+
+def test_scripts_seeds_is_the_sweep_under_its_old_options(capsys):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("seeds_wrapper", ROOT / "scripts" / "seeds.py")
+    seeds = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(seeds)
+    assert seeds.main(["--scenario", "merge", "--seeds", "0", "--methods", "macad", "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "merge-macad-s0 evaluation: sumo-svo voi --checkpoint" in out  # the committed run of the same recipe, evaluated
