@@ -47,7 +47,7 @@ def main() -> None:
             svo_in = obs["svo_in"].clone().requires_grad_(True)
             obs = dict(obs, svo_in=svo_in)
             # The actor reads the shared encoder's features detached (training); attribute through it here.
-            feat = net.actor_encoder(obs) if net.actor_encoder is not None else net.critic.encoder(obs)
+            feat = net.encoder(obs)
             action, _ = net.actor(feat, deterministic=True)
             grad, = torch.autograd.grad(action.abs().sum(), svo_in)  # d|a_speed| + d|a_steer| per input
             g = grad.abs().numpy()

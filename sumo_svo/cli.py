@@ -207,6 +207,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from .evaluate import rollout
     from .checkpoint import sha256
     from .learned import LearnedPolicy, load_policy
+    from .recognition import source as _recog  # noqa: F401 (registers recog:PATH and recog-mean:PATH)
     from .svo_sources import parse_source
 
     set_threads("eval", args.threads)

@@ -101,9 +101,16 @@ class SVOEnv:
         self.__init__(EnvConfig.from_dict(state["config"]))
 
     # ------------------------------------------------------------------ episode set-up
-    def reset(self, seed: int | None = None, n_agents: int | None = None) -> tuple[dict[str, np.ndarray], dict]:
+    def reset(self, seed: int | None = None, n_agents: int | None = None,
+              options: dict | None = None) -> tuple[dict[str, np.ndarray], dict]:
         """Start an episode: draw the agent count (unless `n_agents` overrides the config for this
-        episode), spawn slots, routes and SVOs, restart SUMO."""
+        episode), spawn slots, routes and SVOs, restart SUMO.
+
+        `options` (PettingZoo's convention): {"svo": (n,) values in [0, 1]} gives the episode's SVOs (a
+        method may hand its agents' coefficients this way); the agent count is then n. Everything else is
+        drawn as without it: the same seed and agent count give the same spawns, routes and SUMO seed
+        whatever SVOs are given. {"n_agents": n} is the same as the argument."""
+        given_svo, n_agents = self._reset_options(options, n_agents)
         self._done = True  # until the new episode has started (a failed start leaves no half episode)
         if seed is not None:
             self.np_random, _ = seeding.np_random(seed)
@@ -115,7 +122,9 @@ class SVOEnv:
         n = n_agents if n_agents is not None else int(rng.integers(cfg.min_agents, cfg.max_agents + 1))
         slots = rng.choice(sc.capacity, size=n, replace=False)
         route_index = np.array([sc.routes[s][int(rng.integers(len(sc.routes[s])))] for s in slots])
-        svo = cfg.draw_svo(rng, n)
+        svo = cfg.draw_svo(rng, n)  # drawn even when given, so that the rest of the episode stays the seed's
+        if given_svo is not None:
+            svo = given_svo
         heading = sc.heading[slots]
         shift = rng.uniform(-cfg.spawn_jitter, cfg.spawn_jitter, n)
         xy = sc.xy[slots] + shift[:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=1)
@@ -150,6 +159,27 @@ class SVOEnv:
         self.obs = obs
         info = {"svo": svo.copy(), "route_index": route_index.copy(), "neighbour_index": neighbours, "sumo_seed": sumo_seed}
         return obs, info
+
+    @staticmethod
+    def _reset_options(options: dict | None, n_agents: int | None) -> tuple[np.ndarray | None, int | None]:
+        """(the given SVOs or None, the episode's agent count or None) from reset's options."""
+        if not options:
+            return None, n_agents
+        unknown = sorted(set(options) - {"svo", "n_agents"})
+        if unknown:
+            raise ConfigError(f"reset(options=...): unknown key(s) {unknown}; accepted: 'svo' ((n,) SVOs in [0, 1]), 'n_agents'")
+        if "n_agents" in options:
+            if n_agents is not None and n_agents != options["n_agents"]:
+                raise ConfigError(f"reset: n_agents={n_agents} and options['n_agents']={options['n_agents']} disagree")
+            n_agents = int(options["n_agents"])
+        if options.get("svo") is None:
+            return None, n_agents
+        svo = np.asarray(options["svo"], dtype=np.float64).reshape(-1)
+        if not len(svo) or not np.all(np.isfinite(svo)) or svo.min() < 0.0 or svo.max() > 1.0:
+            raise ConfigError(f"reset(options={{'svo': ...}}): need one finite SVO in [0, 1] per agent, got {svo.tolist()}")
+        if n_agents is not None and n_agents != len(svo):
+            raise ConfigError(f"reset: {len(svo)} SVOs given for n_agents={n_agents}; give one per agent")
+        return svo, len(svo)
 
     # ------------------------------------------------------------------ stepping
     def _check_actions(self, actions: np.ndarray) -> np.ndarray:
@@ -360,7 +390,7 @@ class SVOParallelEnv(ParallelEnv):
         return {k: (v[i].astype(np.int8) if v.dtype == np.bool_ else v[i]) for k, v in obs.items()}
 
     def reset(self, seed: int | None = None, options: dict | None = None):
-        obs, info = self.core.reset(seed=seed)
+        obs, info = self.core.reset(seed=seed, options=options)
         self.agents = list(self.core.agent_ids)
         infos = {
             a: {"svo": float(info["svo"][i]), "route": self.core.scenario.routes[info["route_index"][i]].id,

@@ -13,7 +13,7 @@ import torch
 from . import checkpoint as ckpt
 from .config import ConfigError, TrainConfig
 from .methods import get_method
-from .nn.decision import DecisionPolicy
+from .nn.decision import ActingPolicy, acting_state
 from .tensors import policy_inputs, resolve_device
 from .svo_sources import SVOSource
 
@@ -25,7 +25,7 @@ class LearnedPolicy:
     follows the method. `reset(seed)` (called by `evaluate.run_episode`) re-seeds the source per episode.
     """
 
-    def __init__(self, policy: DecisionPolicy, method: str, deterministic: bool = True,
+    def __init__(self, policy: torch.nn.Module, method: str, deterministic: bool = True,
                  source: SVOSource | None = None, device: torch.device | str = "cpu"):
         self.policy, self.method, self.deterministic = policy, get_method(method), deterministic
         self.source = source or self.method.source()
@@ -51,9 +51,20 @@ class LearnedPolicy:
         return actions
 
 
-def load_policy(path: str | Path, device: str = "cpu", env=None) -> tuple[DecisionPolicy, TrainConfig]:
-    """The decision policy of a checkpoint (.pt with its manifest) and the run's config, for evaluation.
-    `env` is the environment the policy will drive (its map polylines feed the static encoder)."""
+def actor_weights(state: dict, cfg: TrainConfig) -> dict[str, torch.Tensor]:
+    """The acting network's weights of a checkpoint state: its "actor" entry, or, in a checkpoint written
+    before the learner seam, the actor's part of the SAC policy."""
+    if "actor" in state:
+        return state["actor"]
+    if "sac" in state:
+        return acting_state(state["sac"]["policy"], cfg.model.shared_encoder)
+    raise ckpt.IncompatibleCheckpointError("the checkpoint holds no actor (neither 'actor' nor an old 'sac' entry)")
+
+
+def load_policy(path: str | Path, device: str = "cpu", env=None) -> tuple[ActingPolicy, TrainConfig]:
+    """The acting network of a checkpoint (.pt with its manifest) and the run's config, for evaluation:
+    an encoder and the actor head, nothing of the learner (critics, targets, optimisers). `env` is the
+    environment the policy will drive (its map polylines feed the static encoder)."""
     if env is None:
         raise ConfigError("load_policy needs the environment the policy will drive (its map polylines)")
     state, manifest = ckpt.load(Path(path))
@@ -67,9 +78,9 @@ def load_policy(path: str | Path, device: str = "cpu", env=None) -> tuple[Decisi
                 f"{path} was trained with {what} {b}, this environment has {a}: evaluate it with the settings it was "
                 "trained with (--set)")
     table = {k: torch.as_tensor(v) for k, v in env.features.static_table().items()}
-    policy = DecisionPolicy(cfg.model, table, cfg.env.observation.perception_range).to(resolve_device(device))
+    policy = ActingPolicy(cfg.model, table, cfg.env.observation.perception_range).to(resolve_device(device))
     try:
-        policy.load_state_dict(state["sac"]["policy"])
+        policy.load_state_dict(actor_weights(state, cfg))
     except RuntimeError as exc:
         raise ckpt.IncompatibleCheckpointError(f"{path}: the saved networks do not fit ({exc})") from None
     policy.eval()

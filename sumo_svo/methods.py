@@ -7,6 +7,8 @@ them, its extra losses in its own module.
 - `ego_svo`: the ego's own slot holds its true SVO (`[svo, 1]`), else `[0, 0]`.
 - `training_source`: the SVO source (svo_sources.py) that fills the neighbour slots during training and,
   by default, at evaluation.
+- `learner`: the learning algorithm, "module:Class" of a class following rl/learner.py's `Learner`
+  protocol (imported by the trainer only; evaluation never needs it).
 - `reward(terms)`: the per-transition training reward from the named terms of a step
   (`REWARD_TERMS`: "mixed" = the SVO-mixed R_i, "own" = the individual r_i, "neighbour_mean" = r^s_i).
   The replay memory keeps "own" and "neighbour_mean" next to the training reward, so a method that needs
@@ -34,6 +36,7 @@ class Method:
     ego_svo: bool
     training_source: str
     reward: Callable[[dict[str, np.ndarray]], np.ndarray]
+    learner: str = "sumo_svo.rl.sac:SAC"
 
     def source(self) -> SVOSource:
         """A fresh instance of the training-time neighbour source."""

@@ -21,7 +21,7 @@ def test_training_is_reproducible_from_its_seed(tmp_path):
         proc = subprocess.run([sys.executable, "-m", "sumo_svo.cli", "train", "--agents", "4", "--steps", "300",
                                "--seed", str(seed), "--out", str(out), "--quiet", *sets], capture_output=True, text=True)
         assert proc.returncode == 0, proc.stderr
-        return ckpt.load(out / "final.pt")[0]["sac"]["policy"]
+        return ckpt.load(out / "final.pt")[0]["learner"]["policy"]
 
     a, b, c = train(tmp_path / "a", 1), train(tmp_path / "b", 1), train(tmp_path / "c", 2)
     assert all(torch.equal(a[k], b[k]) for k in a)

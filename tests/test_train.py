@@ -89,7 +89,8 @@ def test_save_and_load_give_identical_actions(tmp_path):  # K1
         batch = to_torch(obs, "truesvo", torch.device("cpu"))
         assert torch.equal(a.act(batch, deterministic=True), b.act(batch, deterministic=True))
         state, _ = ckpt.load(tmp_path / "r" / "final.pt")
-        assert all(torch.equal(state["sac"]["policy"][k], v) for k, v in a.state_dict().items())
+        assert all(torch.equal(state["actor"][k], v) for k, v in a.state_dict().items())  # only the actor is loaded
+        assert set(a.state_dict()) == set(state["actor"]) and not any("critic" in k for k in a.state_dict())
     finally:
         env.close()
 
@@ -104,8 +105,8 @@ def test_resume_mid_episode_continues_exactly(tmp_path):  # K2: N + save + resum
     resumed = Trainer(tiny_config(90), tmp_path / "b", resume=True, progress=False)
     assert resumed.step == 47
     resumed.run()
-    a = straight.sac.policy.state_dict()
-    b = resumed.sac.policy.state_dict()
+    a = straight.learner.policy.state_dict()
+    b = resumed.learner.policy.state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
     assert (resumed.step, resumed.episode, resumed.sac.updates) == (straight.step, straight.episode, straight.sac.updates)
     ids = [int(r["episode"]) for r in read_rows(tmp_path / "b" / "train.csv")]

@@ -75,6 +75,32 @@ class Critic(nn.Module):
         return self.q1(f1, action), self.q2(f2, action)
 
 
+class ActingPolicy(nn.Module):
+    """What acts, and all that evaluation loads: an observation encoder and the actor head. The same
+    actions as the DecisionPolicy whose `acting_state()` it holds (in shared mode its encoder is the
+    critic's, which the actor reads detached)."""
+
+    def __init__(self, cfg: ModelConfig, static_table: dict[str, torch.Tensor], perception_range: float):
+        super().__init__()
+        self.cfg = cfg
+        self.encoder = ObservationEncoder(cfg, static_table, perception_range)
+        self.actor = Actor(self.encoder.d_model, cfg.head_hidden)
+
+    def act(self, obs: dict[str, torch.Tensor], deterministic: bool = False) -> torch.Tensor:
+        with torch.no_grad():
+            action, _ = self.actor(self.encoder(obs), deterministic)
+        return action
+
+
+def acting_state(policy_state: dict[str, torch.Tensor], shared_encoder: bool) -> dict[str, torch.Tensor]:
+    """The ActingPolicy weights inside a DecisionPolicy state dict (also one saved before actors were
+    stored apart): the actor head and the encoder it reads."""
+    enc = "critic.encoder." if shared_encoder else "actor_encoder."
+    out = {"encoder." + k[len(enc):]: v for k, v in policy_state.items() if k.startswith(enc)}
+    out.update({k: v for k, v in policy_state.items() if k.startswith("actor.")})
+    return out
+
+
 class DecisionPolicy(nn.Module):
     """Actor (+ its own encoder unless shared) and the twin critics with their target copies."""
 
@@ -103,6 +129,10 @@ class DecisionPolicy(nn.Module):
         with torch.no_grad():
             action, _ = self.actor(self.actor_features(obs), deterministic)
         return action
+
+    def acting_state(self) -> dict[str, torch.Tensor]:
+        """The weights an ActingPolicy loads to act as this policy does."""
+        return acting_state(self.state_dict(), self.cfg.shared_encoder)
 
     def actor_parameters(self) -> list[nn.Parameter]:
         params = list(self.actor.parameters())

@@ -50,6 +50,7 @@ def episode_samples(env, policy, seed: int, episode: int) -> dict[str, np.ndarra
     import torch
 
     from ..features import AGENT, SVO_COLUMN, recognition_view
+    from ..tensors import MODEL_KEYS
 
     torch.manual_seed(seed)  # only sampled actions draw from it
     parts: list[dict[str, np.ndarray]] = []
@@ -58,7 +59,7 @@ def episode_samples(env, policy, seed: int, episode: int) -> dict[str, np.ndarra
         rows = np.flatnonzero(e.active)
         if not len(rows):
             return
-        o = {k: e.obs[k][rows] for k in ("vehicles", "vehicles_mask", "vehicle_type", "static_id", "static_pose")}
+        o = {k: e.obs[k][rows] for k in MODEL_KEYS}
         present = o["vehicles_mask"].any(-1)
         mask = (o["vehicle_type"] == AGENT) & present
         parts.append({

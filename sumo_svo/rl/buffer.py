@@ -17,7 +17,7 @@ import torch
 
 from ..config import ObservationConfig
 from ..features import observation_space
-from ..methods import STORED_TERMS, get_method, reward_terms
+from ..methods import STORED_TERMS, Method, get_method, reward_terms
 from ..tensors import policy_inputs
 
 STORED = {
@@ -30,14 +30,16 @@ STORED = {
 
 
 class ReplayBuffer:
-    def __init__(self, capacity: int, obs_cfg: ObservationConfig, method: str):
+    def __init__(self, capacity: int, obs_cfg: ObservationConfig, method: Method | str, fields: dict | None = None):
+        """`fields`: per-transition extras a learner needs ({name: dtype}, its `transition_fields`)."""
         space = observation_space(obs_cfg)
         self.capacity = int(capacity)
-        self.method = get_method(method)
+        self.method = get_method(method) if isinstance(method, str) else method
         self.obs = {k: np.zeros((self.capacity,) + space[k].shape, dtype=dt) for k, dt in STORED.items()}
         self.action = np.zeros((self.capacity, 2), dtype=np.float32)
         self.reward = np.zeros(self.capacity, dtype=np.float32)  # the method's training reward
         self.terms = {k: np.zeros(self.capacity, dtype=np.float32) for k in STORED_TERMS}  # its ingredients
+        self.extras = {k: np.zeros(self.capacity, dtype=dt) for k, dt in (fields or {}).items()}
         self.terminal = np.zeros(self.capacity, dtype=np.bool_)
         self.next_row = np.full(self.capacity, -1, dtype=np.int64)
         self.has_next = np.zeros(self.capacity, dtype=np.bool_)
@@ -47,7 +49,7 @@ class ReplayBuffer:
 
     @property
     def bytes_per_row(self) -> int:
-        arrays = list(self.obs.values()) + list(self.terms.values()) + [self.action, self.reward, self.terminal, self.next_row, self.has_next]
+        arrays = list(self.obs.values()) + list(self.terms.values()) + list(self.extras.values()) + [self.action, self.reward, self.terminal, self.next_row, self.has_next]
         return int(sum(a.nbytes for a in arrays) // self.capacity)
 
     def add_obs(self, obs: dict[str, np.ndarray], rows: np.ndarray) -> np.ndarray:
@@ -63,9 +65,15 @@ class ReplayBuffer:
         return idx
 
     def add_transitions(self, rows: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminal: np.ndarray,
-                        next_rows: np.ndarray, terms: dict[str, np.ndarray] | None = None) -> None:
+                        next_rows: np.ndarray, terms: dict[str, np.ndarray] | None = None,
+                        extras: dict[str, np.ndarray] | None = None) -> None:
         """Complete the transitions starting at `rows` (all arrays over the same agents); `terms` holds the
-        STORED_TERMS of these transitions (zeros when not given)."""
+        STORED_TERMS of these transitions (zeros when not given) and `extras` every one of the learner's fields."""
+        missing = sorted(set(self.extras) - set(extras or {}))
+        if missing:
+            raise ValueError(f"the learner stores {missing} per transition: pass them as extras=")
+        for k, v in self.extras.items():
+            v[rows] = extras[k]
         self.action[rows] = actions
         self.reward[rows] = rewards
         for k, v in self.terms.items():
@@ -79,17 +87,20 @@ class ReplayBuffer:
         """Store the first observations of an episode; returns (N,) the row of each agent's latest observation."""
         return self.add_obs(obs, np.arange(len(obs["vehicles"]))).astype(np.int64)
 
-    def add_step(self, rows: np.ndarray, actions: np.ndarray, result, rewards: np.ndarray | None = None) -> None:
+    def add_step(self, rows: np.ndarray, actions: np.ndarray, result, rewards: np.ndarray | None = None,
+                 extras: dict[str, np.ndarray] | None = None) -> None:
         """Record one environment step: the new observations of the agents that acted and their
         transitions from `rows` (updated in place to the new rows). The reward is the method's training
-        reward from the step's terms unless `rewards` (N,) is given."""
+        reward from the step's terms unless `rewards` (N,) is given; `extras` are (N,) per-agent values of
+        the learner's fields."""
         terms = reward_terms(result)
         if rewards is None:
             rewards = self.method.reward(terms)
         acted = np.flatnonzero(result.active)
         new_rows = self.add_obs(result.obs, acted)
         self.add_transitions(rows[acted], actions[acted], rewards[acted], result.terminated[acted], new_rows,
-                             {k: terms[k][acted] for k in STORED_TERMS})
+                             {k: terms[k][acted] for k in STORED_TERMS},
+                             {k: np.asarray(v)[acted] for k, v in extras.items()} if extras is not None else None)
         rows[acted] = new_rows
 
     def __len__(self) -> int:
@@ -112,6 +123,7 @@ class ReplayBuffer:
             "action": torch.as_tensor(self.action[rows], device=device),
             "reward": torch.as_tensor(self.reward[rows], device=device),
             "reward_terms": {k: torch.as_tensor(v[rows], device=device) for k, v in self.terms.items()},
+            "extras": {k: torch.as_tensor(v[rows], device=device) for k, v in self.extras.items()},
             "terminal": torch.as_tensor(self.terminal[rows].astype(np.float32), device=device),
         }
 
@@ -123,6 +135,7 @@ class ReplayBuffer:
         data.update(action=self.action[:n], reward=self.reward[:n], terminal=self.terminal[:n],
                     next_row=self.next_row[:n], has_next=self.has_next[:n],
                     **{f"term_{k}": v[:n] for k, v in self.terms.items()},
+                    **{f"extra_{k}": v[:n] for k, v in self.extras.items()},
                     meta=np.array([self.pos, self.size, self.transitions, self.capacity], dtype=np.int64))
         return data
 
@@ -136,6 +149,10 @@ class ReplayBuffer:
             getattr(self, name)[:size] = data[name]
         for k, v in self.terms.items():  # memories saved before the terms were kept: zeros
             v[:size] = data[f"term_{k}"] if f"term_{k}" in data else 0.0
+        for k, v in self.extras.items():
+            if f"extra_{k}" not in data:
+                raise ValueError(f"saved replay buffer lacks the learner's per-transition field {k!r}")
+            v[:size] = data[f"extra_{k}"]
         self.pos, self.size, self.transitions = pos, size, transitions
 
 

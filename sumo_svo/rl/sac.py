@@ -19,7 +19,10 @@ from ..tensors import resolve_device  # noqa: F401 (re-exported)
 
 
 class SAC:
-    """The learner: networks, optimisers, temperature and the update."""
+    """The learner (rl/learner.py's protocol): networks, optimisers, temperature and the update."""
+
+    loss_names = ("alpha", "critic_loss", "actor_loss")
+    transition_fields: dict = {}  # learns from observation, action, reward and terminal alone
 
     def __init__(self, cfg: TrainConfig, static_table: dict[str, np.ndarray], device: torch.device):
         self.cfg = cfg
@@ -97,6 +100,16 @@ class SAC:
             "q": float(q1.detach().mean()),
             "entropy": float(-log_prob.detach().mean()),
         }
+
+    # -------------------------------------------------------------- seam
+    def acting_policy(self) -> DecisionPolicy:
+        return self.policy
+
+    def actor_state(self) -> dict[str, torch.Tensor]:
+        return self.policy.acting_state()
+
+    def episode_extras(self, env, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        return {}
 
     # -------------------------------------------------------------- state
     def state_dict(self) -> dict:

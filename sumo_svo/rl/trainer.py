@@ -2,7 +2,8 @@
 
 One process, one libsumo simulation: training episodes and the periodic deterministic evaluation
 share the environment (evaluation runs between training episodes, on fixed seeds). Every decision
-adds the transitions of all live agents to one replay buffer; `updates_per_step` SAC updates follow.
+adds the transitions of all live agents to one replay buffer; `updates_per_step` updates of the method's
+learner follow. The loop names no algorithm: the learner (rl/learner.py) comes from the method's entry.
 
 Outputs in the run folder: `config.json` (the resolved TrainConfig), `train.csv` (one row per
 training episode), `eval.csv` (one row per evaluation episode), `ckpt-<step>.pt` + `.json`
@@ -38,9 +39,10 @@ from ..methods import get_method
 from ..runs import BOOKKEEPING, StopFlag, config_diff, config_hash, locked_setup  # noqa: F401 (BOOKKEEPING: re-export)
 from .buffer import ReplayBuffer
 from ..tensors import policy_inputs, resolve_device
-from .sac import SAC
+from .learner import build_learner
 
-TRAIN_COLUMNS = EPISODE_COLUMNS + ["train_step", "updates", "alpha", "critic_loss", "actor_loss"]
+TRAIN_COLUMNS = EPISODE_COLUMNS + ["train_step", "updates"]
+"""train.csv's columns before the learner's own (its `loss_names`)."""
 EVAL_COLUMNS = EPISODE_COLUMNS + ["train_step"]
 EVAL_SEED_BASE = 1_000_000
 KEEP_CHECKPOINTS = 3
@@ -63,9 +65,9 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         ckpt.clean_temp_files(self.out)
         self.env = SVOEnv(cfg.env)
-        self.sac = SAC(cfg, self.env.features.static_table(), self.device)
-        self.buffer = ReplayBuffer(cfg.sac.buffer_size, cfg.env.observation, cfg.method)
-        self._method = get_method(cfg.method)
+        self.learner = build_learner(self.method, cfg, self.env.features.static_table(), self.device)
+        self.buffer = ReplayBuffer(cfg.sac.buffer_size, cfg.env.observation, self.method, self.learner.transition_fields)
+        self._extras: dict[str, np.ndarray] = {}
         self.rng = np.random.default_rng(cfg.seed)
         self.step = 0
         self.episode = 0
@@ -94,12 +96,14 @@ class Trainer:
             except ImportError:
                 raise ConfigError("tensorboard=true needs the tensorboard package: .venv/bin/pip install tensorboard") from None
             self.tb = SummaryWriter(str(self.out / "tb"))
-        self.train_log = CsvLog(self.out / "train.csv", TRAIN_COLUMNS, meta, resume=previous is not None)
+        self.train_log = CsvLog(self.out / "train.csv", TRAIN_COLUMNS + list(self.learner.loss_names), meta,
+                                resume=previous is not None)
         self.eval_log = CsvLog(self.out / "eval.csv", EVAL_COLUMNS, meta, resume=previous is not None)
 
     def _manifest_meta(self) -> dict:
         obs = self.cfg.env.observation
-        return {"step": self.step, "episode": self.episode, "method": self.cfg.method, "config_hash": config_hash(self.cfg),
+        return {"step": self.step, "episode": self.episode, "method": self.cfg.method, "learner": self.method.learner,
+                "config_hash": config_hash(self.cfg),
                 "config": self.cfg.to_dict(), "observation": dataclasses.asdict(obs), "action_dim": 2}
 
     def _resume(self, path: Path, force: bool) -> None:
@@ -119,7 +123,7 @@ class Trainer:
                 raise ConfigError(f"--resume with a different configuration (saved -> now: {diff}); "
                                   "pass the saved values with --set, or --force to resume anyway")
         try:
-            self.sac.load_state_dict(state["sac"])
+            self.learner.load_state_dict(state["learner"] if "learner" in state else state["sac"])  # "sac": before the seam
         except RuntimeError as exc:  # size mismatch: another architecture
             raise ckpt.IncompatibleCheckpointError(f"{path}: the saved networks do not fit this model config ({exc})") from None
         self.step, self.episode = int(state["step"]), int(state["episode"])
@@ -170,7 +174,8 @@ class Trainer:
 
     def _write_checkpoint(self, name: str, buffer_saved: bool, note: str, point_latest: bool = True) -> Path:
         state = {
-            "sac": self.sac.state_dict(),
+            "learner": self.learner.state_dict(),
+            "actor": self.learner.actor_state(),  # what evaluation loads (sumo_svo.learned)
             "step": self.step,
             "episode": self.episode,
             "best_success": self.best_success,
@@ -215,7 +220,7 @@ class Trainer:
     def evaluate(self) -> float:
         """Deterministic episodes on fixed seeds at eval_agents agents; rows go to eval.csv. Returns mean success."""
         cfg = self.cfg
-        policy = LearnedPolicy(self.sac.policy, cfg.method, deterministic=True, device=self.device)
+        policy = LearnedPolicy(self.learner.acting_policy(), cfg.method, deterministic=True, device=self.device)
         rows = []
         for k in range(cfg.eval_episodes):
             res = run_episode(self.env, policy, EVAL_SEED_BASE + k, n_agents=cfg.eval_agents)
@@ -250,13 +255,13 @@ class Trainer:
         return float(np.mean(speeds)) if speeds else -1.0
 
     def run(self) -> dict:
-        cfg, env, buf, sac = self.cfg, self.env, self.buffer, self.sac
+        cfg, env = self.cfg, self.env
         if self.complete:
             self.close()  # resumed a finished run (e.g. `make train-bottleneck` again): nothing to do
             print(f"[sumo-svo] {self.out} is complete at {self.step} decisions (final.pt); pass a larger --steps "
                   "to train on", file=sys.stderr, flush=True)
             return {"step": self.step, "episode": self.episode, "stopped": False, "last_eval_success": None,
-                    "best_eval_success": self.best_eval_success, "updates": sac.updates}
+                    "best_eval_success": self.best_eval_success, "updates": self.learner.updates}
         from tqdm import tqdm
 
         bar = tqdm(total=cfg.total_steps, initial=self.step, disable=not self.progress, unit="dec", dynamic_ncols=True,
@@ -290,7 +295,7 @@ class Trainer:
                 bar.close()
                 self.close()
         return {"step": self.step, "episode": self.episode, "stopped": stopped, "last_eval_success": last_eval,
-                "best_eval_success": self.best_eval_success, "updates": sac.updates}
+                "best_eval_success": self.best_eval_success, "updates": self.learner.updates}
 
     @property
     def best_eval_success(self) -> float | None:
@@ -324,36 +329,37 @@ class Trainer:
         else:
             self._episode_actions = []
             self._rows = buf.start_episode(obs)
+        self._extras = self.learner.episode_extras(env, self.rng) if self.learner.transition_fields else {}
         return obs
 
     def _decide_and_learn(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """One decision for all live agents, their transitions into the buffer, then the SAC updates."""
-        cfg, env, buf, sac = self.cfg, self.env, self.buffer, self.sac
+        """One decision for all live agents, their transitions into the buffer, then the learner's updates."""
+        cfg, env, buf, learner = self.cfg, self.env, self.buffer, self.learner
         live = np.flatnonzero(env.active)
         if buf.transitions < cfg.sac.learning_starts:
             actions = self.rng.uniform(-1.0, 1.0, (env.n, 2))
         else:
             actions = np.zeros((env.n, 2))
-            actions[live] = sac.act(policy_inputs(obs, cfg.method, self.device, rows=live))
+            actions[live] = learner.act(policy_inputs(obs, cfg.method, self.device, rows=live))
         res = env.step(actions)
         self._episode_actions.append(actions)
-        buf.add_step(self._rows, actions, res)
+        buf.add_step(self._rows, actions, res, extras=self._extras or None)
         self.step += 1
         if buf.transitions >= cfg.sac.learning_starts and len(buf) >= cfg.sac.batch_size:
             for _ in range(cfg.sac.updates_per_step if self.step % cfg.sac.update_every == 0 else 0):
-                self.last_losses = sac.update(buf.sample(cfg.sac.batch_size, self.rng, self.device))
+                self.last_losses = learner.update(buf.sample(cfg.sac.batch_size, self.rng, self.device))
         return res.obs
 
     def _log_episode(self) -> None:
         from ..evaluate import EpisodeResult
 
         res = EpisodeResult(self.cfg.seed + self.episode, self.env.episode_summary(), {}, time.perf_counter() - self._episode_start)
-        row = episode_row(self.episode, res, self.env.scenario.name, self.cfg.method, self.cfg.env.svo, self._method.training_source)
-        row.update(train_step=self.step, updates=self.sac.updates, alpha=self.last_losses.get("alpha", float("nan")),
-                   critic_loss=self.last_losses.get("critic_loss", float("nan")), actor_loss=self.last_losses.get("actor_loss", float("nan")))
+        row = episode_row(self.episode, res, self.env.scenario.name, self.cfg.method, self.cfg.env.svo, self.method.training_source)
+        row.update(train_step=self.step, updates=self.learner.updates,
+                   **{k: self.last_losses.get(k, float("nan")) for k in self.learner.loss_names})
         self.train_log.write(row)
         if self.tb is not None:
-            for key in ("success", "crash", "speed", "alpha", "critic_loss", "actor_loss"):
+            for key in ("success", "crash", "speed", *self.learner.loss_names):
                 if row[key] == row[key]:  # skip NaN (before the first update)
                     self.tb.add_scalar(f"train/{key}", row[key], self.step)
         self._recent = getattr(self, "_recent", [])[-19:] + [row]
@@ -363,8 +369,7 @@ class Trainer:
         sps = (self.step - s0) / max(time.perf_counter() - t0, 1e-9)
         post = {"sps": f"{sps:.1f}", "succ": f"{np.mean([r['success'] for r in recent]):.0f}%",
                 "crash": f"{np.mean([r['crash'] for r in recent]):.0f}%"}
-        if self.last_losses:
-            post.update(q_loss=f"{self.last_losses['critic_loss']:.3f}", alpha=f"{self.last_losses['alpha']:.3f}")
+        post.update({k: f"{self.last_losses[k]:.3f}" for k in self.learner.loss_names[:2] if k in self.last_losses})
         if last_eval is not None:
             post["eval"] = f"{last_eval:.0f}%"
         return post
