@@ -70,19 +70,39 @@ def checkpoint_scenario(args: argparse.Namespace, command: str) -> dict:
     from .checkpoint import trained_scenario
 
     trained = trained_scenario(Path(args.checkpoint))
+    spawn = _default_spawn(args, trained)
     if args.scenario is None:
         if trained is None:
             raise ConfigError(f"sumo-svo {command}: {args.checkpoint} names no training scenario in its manifest or "
                               "a config.json beside it; pass --scenario")
         args.scenario = trained
-        return {"trained_scenario": trained}
+        return {"trained_scenario": trained, **spawn}
     if trained is None or _same_scenario(args.scenario, trained):
-        return {"trained_scenario": trained} if trained else {}
+        return {"trained_scenario": trained, **spawn} if trained else {}
     if not args.allow_other_scenario:
         raise ConfigError(f"sumo-svo {command}: {args.checkpoint} was trained on scenario {trained!r}, not "
                           f"{args.scenario!r}: leave out --scenario to run it on {trained!r}, or add "
                           "--allow-other-scenario to run it on another map anyway")
     return {"trained_scenario": trained, "allow_other_scenario": True}
+
+
+def _default_spawn(args: argparse.Namespace, trained: str | None) -> dict:
+    """Without `--set spawn=...`, a checkpoint runs on the spawn layout it was trained on (configs saved
+    before named layouts: the layout of that time), on its own scenario; returns what the metadata records."""
+    from .checkpoint import read_manifest
+    from .config import legacy_spawn_layout
+
+    if any(s.split("=", 1)[0].strip() in ("spawn", "env.spawn") for s in getattr(args, "set", [])):
+        return {}
+    if trained is None or (args.scenario is not None and not _same_scenario(args.scenario, trained)):
+        return {}
+    config = read_manifest(Path(args.checkpoint)).get("config") or {}
+    env = config.get("env", config) if isinstance(config, dict) else {}
+    layout = env.get("spawn") if isinstance(env, dict) and "spawn" in env else legacy_spawn_layout(trained)
+    if not layout:
+        return {}
+    args.set = [*args.set, f"spawn={layout}"]
+    return {"trained_spawn": layout}
 
 
 def _same_scenario(a: str, b: str) -> bool:

@@ -76,7 +76,7 @@ class SVOEnv:
             )
         # Two agents jittered towards each other must not start overlapping.
         need = cfg.vehicle.length + 2 * cfg.spawn_jitter
-        if self.slots.min_gap() < need:
+        if self.slots.min_gap() < need - 1e-6:
             raise ConfigError(
                 f"spawn layout {cfg.spawn!r} puts slots {self.slots.min_gap():.2f} m apart; agents of length "
                 f"{cfg.vehicle.length} m jittered by +-{cfg.spawn_jitter} m need {need:.2f} m: raise env.spawn_spacing "
