@@ -223,10 +223,9 @@ def set_threads(command: str, threads: int) -> None:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
+    from .checkpoint import read_manifest
     from .env import SVOEnv
-    from .evaluate import rollout
-    from .checkpoint import sha256
-    from .learned import LearnedPolicy, load_policy
+    from .evaluate import CheckpointRun, evaluate_checkpoint
     from .recognition import source as _recog  # noqa: F401 (registers recog:PATH and recog-mean:PATH)
     from .svo_sources import parse_source
 
@@ -238,19 +237,17 @@ def cmd_eval(args: argparse.Namespace) -> int:
         return eval_on_pool(args, cfg, scenario_meta)
     env = SVOEnv(cfg)
     try:
-        net, train_cfg = load_policy(args.checkpoint, args.device, env)
-        policy = LearnedPolicy(net, train_cfg.method, deterministic=True, source=source, device=args.device)
-        rows = rollout(env, policy, train_cfg.method, args.episodes, args.seed, args.csv, args.agents_csv,
-                       progress=not args.quiet, steps_csv_path=args.steps_csv,
-                       metadata={"checkpoint": str(args.checkpoint), "checkpoint_sha256": sha256(Path(args.checkpoint)),
-                                 **scenario_meta})
+        [rows] = evaluate_checkpoint(env, args.checkpoint, [CheckpointRun(source, args.csv, args.agents_csv, args.steps_csv)],
+                                     args.episodes, args.seed, device=args.device, progress=not args.quiet,
+                                     metadata=scenario_meta)
     finally:
         env.close()
-    if hasattr(policy.source, "episode_metrics"):
+    if source is not None and hasattr(source, "episode_metrics"):
         errors = [r["recog_error"] for r in rows if r["recog_error"] == r["recog_error"]]
         print(f"  recognition error (mean |phi_hat - phi|, chance 0.25): {sum(errors) / max(len(errors), 1):.4f}")
-    print_summary(f"{args.checkpoint} ({train_cfg.method}) on {cfg.scenario}, {args.episodes} episodes at "
-                  f"{args.agents or '8-20'} agents, svo {cfg.svo}, neighbour SVOs {policy.source.spec}:", rows)
+    method = read_manifest(Path(args.checkpoint))["config"]["method"]
+    print_summary(f"{args.checkpoint} ({method}) on {cfg.scenario}, {args.episodes} episodes at "
+                  f"{args.agents or '8-20'} agents, svo {cfg.svo}, neighbour SVOs {rows[0]['neighbour_svo']}:", rows)
     return 0
 
 

@@ -236,7 +236,7 @@ class EnvConfig:
         lo, hi = self.spawn_speed
         if not 0 <= lo <= hi <= self.vehicle.max_speed:
             raise ConfigError(f"spawn_speed={self.spawn_speed}: need 0 <= low <= high <= vehicle.max_speed")
-        return self
+        return _mark_validated(self)
 
     @property
     def substeps(self) -> int:
@@ -316,6 +316,25 @@ def scenario_spawn_layout(scenario: str, name: str = "") -> str:
         raise ConfigError(f"spawn={name!r}: scenario {scenario!r} has the spawn layouts {sorted(layouts)} "
                           f"(default {default!r}); pick one with --set env.spawn=NAME")
     return name
+
+
+def _fingerprint(cfg: Any) -> str:
+    return json.dumps(dataclasses.asdict(cfg), sort_keys=True, default=str)
+
+
+def _mark_validated(cfg: Any) -> Any:
+    """Remember that `cfg`, as it is now, passed validate() (not a field: it never reaches a saved config)."""
+    cfg._validated_as = _fingerprint(cfg)
+    return cfg
+
+
+def validated(cfg: Any) -> Any:
+    """`cfg` itself when it passed validate() and has not changed since (a command validates its config
+    once and hands it down; the environment and the trainer then do not read scenario.toml again), else
+    `cfg.validate()`."""
+    if getattr(cfg, "_validated_as", None) == _fingerprint(cfg):
+        return cfg
+    return cfg.validate()
 
 
 def _from_dict(cls: type, data: dict[str, Any]) -> Any:
@@ -624,7 +643,7 @@ class TrainConfig:
             raise ConfigError(f"best_min_speed={self.best_min_speed}: a mean speed in % of max_speed, in [0, 100]")
         if self.total_steps < 1:
             raise ConfigError(f"total_steps={self.total_steps}: need at least 1")
-        return self
+        return _mark_validated(self)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -8,6 +8,7 @@ sub-step motion needs 40 Hz, and that is ours; see README "Timing".
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 from dataclasses import dataclass
 
@@ -17,7 +18,7 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from . import dynamics as dyn
-from .config import ConfigError, EnvConfig
+from .config import ConfigError, EnvConfig, validated
 from .events import CRASH_KINDS, Outcome, classify
 from .features import FeatureBuilder, VehicleHistory
 from .reward import individual_reward, neighbour_mask, svo_mix
@@ -60,7 +61,10 @@ class SVOEnv:
         if unknown:
             raise ConfigError(f"unknown environment option(s) {unknown}; see sumo_svo.config.EnvConfig")
         # One override path: keyword options replace fields of a copy; the caller's config is never changed.
-        self.cfg = cfg = dataclasses.replace(config or EnvConfig(), **overrides).validate()
+        if config is not None and not overrides:
+            self.cfg = cfg = copy.deepcopy(validated(config))  # validated once per command, never the caller's object
+        else:
+            self.cfg = cfg = dataclasses.replace(config or EnvConfig(), **overrides).validate()
         self.scenario = load_scenario(cfg.scenario, cfg.events, cfg.observation)
         try:
             self.slots = self.scenario.spawn_slots(cfg.spawn, cfg.spawn_length, cfg.spawn_spacing)

@@ -145,3 +145,32 @@ def rollout(
 def summarise(rows: list[dict], keys: tuple[str, ...] = ("success", "crash", "speed")) -> dict[str, tuple[float, float]]:
     """Mean and standard deviation over episodes of each metric (percent)."""
     return {k: (float(np.mean([r[k] for r in rows])), float(np.std([r[k] for r in rows]))) for k in keys}
+
+
+@dataclass
+class CheckpointRun:
+    """Where one evaluation of a checkpoint writes (None = not written)."""
+
+    source: object | None = None  # an SVOSource for the neighbour slots; None = the method's training source
+    csv: str | None = None
+    agents_csv: str | None = None
+    steps_csv: str | None = None
+
+
+def evaluate_checkpoint(env: SVOEnv, checkpoint: str, runs: list[CheckpointRun], episodes: int, seed: int,
+                        device: str = "cpu", progress: bool = True, metadata: dict | None = None,
+                        first_episode: int = 0) -> list[list[dict]]:
+    """The one evaluation sequence of a trained policy (eval, voi and the pool's chunks): load the actor
+    once, then for each run its deterministic rollout on the same seeds, CSVs written as episodes end
+    (their metadata: the checkpoint, its SHA-256 as verified on load, and `metadata`). Returns each
+    run's rows."""
+    from .learned import LearnedPolicy, load_policy_and_manifest
+
+    net, train_cfg, manifest = load_policy_and_manifest(checkpoint, device, env)
+    meta = {"checkpoint": str(checkpoint), "checkpoint_sha256": manifest["sha256"], **(metadata or {})}
+    out = []
+    for run in runs:
+        policy = LearnedPolicy(net, train_cfg.method, deterministic=True, source=run.source, device=device)
+        out.append(rollout(env, policy, train_cfg.method, episodes, seed, run.csv, run.agents_csv, progress=progress,
+                           metadata=meta, steps_csv_path=run.steps_csv, first_episode=first_episode))
+    return out

@@ -65,6 +65,13 @@ def load_policy(path: str | Path, device: str = "cpu", env=None) -> tuple[Acting
     """The acting network of a checkpoint (.pt with its manifest) and the run's config, for evaluation:
     an encoder and the actor head, nothing of the learner (critics, targets, optimisers). `env` is the
     environment the policy will drive (its map polylines feed the static encoder)."""
+    policy, cfg, _ = load_policy_and_manifest(path, device, env)
+    return policy, cfg
+
+
+def load_policy_and_manifest(path: str | Path, device: str = "cpu", env=None) -> tuple[ActingPolicy, TrainConfig, dict]:
+    """load_policy, plus the checkpoint's manifest (its "sha256" verified against the file on load, so a
+    caller recording the checkpoint's hash need not read the file again)."""
     if env is None:
         raise ConfigError("load_policy needs the environment the policy will drive (its map polylines)")
     state, manifest = ckpt.load(Path(path))
@@ -84,4 +91,4 @@ def load_policy(path: str | Path, device: str = "cpu", env=None) -> tuple[Acting
     except RuntimeError as exc:
         raise ckpt.IncompatibleCheckpointError(f"{path}: the saved networks do not fit ({exc})") from None
     policy.eval()
-    return policy, cfg
+    return policy, cfg, manifest

@@ -65,8 +65,7 @@ def evaluate_sources(cfg: EnvConfig, checkpoint: str, sources: list[str], episod
     line holds `metadata` too); with `reuse`, sources whose CSVs already hold exactly this evaluation are not
     run again."""
     from .env import SVOEnv
-    from .evaluate import rollout
-    from .learned import LearnedPolicy, load_policy
+    from .evaluate import CheckpointRun, evaluate_checkpoint
     from .recognition import source as _recog  # noqa: F401 (registers recog:PATH and recog-mean:PATH)
     from .svo_sources import parse_source
 
@@ -76,12 +75,9 @@ def evaluate_sources(cfg: EnvConfig, checkpoint: str, sources: list[str], episod
         return
     env = SVOEnv(cfg)
     try:
-        net, train_cfg = load_policy(checkpoint, device, env)
-        for spec, source in todo:
-            policy = LearnedPolicy(net, train_cfg.method, deterministic=True, source=source, device=device)
-            rollout(env, policy, train_cfg.method, episodes, seed, str(out / f"eval-{slug(spec)}.csv"),
-                    str(out / f"agents-{slug(spec)}.csv"), progress=progress,
-                    metadata={"checkpoint": str(checkpoint), "checkpoint_sha256": _sha(checkpoint), **(metadata or {})})
+        evaluate_checkpoint(env, checkpoint, [CheckpointRun(src, str(out / f"eval-{slug(spec)}.csv"),
+                                                            str(out / f"agents-{slug(spec)}.csv")) for spec, src in todo],
+                            episodes, seed, device=device, progress=progress, metadata=metadata)
     finally:
         env.close()
 

@@ -17,6 +17,7 @@ states, optimisers and the replay memory come back; the interrupted episode is r
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import os
@@ -29,7 +30,7 @@ import numpy as np
 import torch
 
 from .. import checkpoint as ckpt
-from ..config import ConfigError, TrainConfig
+from ..config import ConfigError, TrainConfig, validated
 from ..env import SVOEnv
 from ..errors import OutputDirLockedError, WriteFailedError
 from ..evaluate import EPISODE_COLUMNS, episode_row, run_episode
@@ -51,7 +52,7 @@ KEEP_CHECKPOINTS = 3
 class Trainer:
     def __init__(self, cfg: TrainConfig, out: str | Path, resume: bool = False, force: bool = False, progress: bool = True):
         self.method = get_method(cfg.method)  # the registry checks the name, before anything is written
-        self.cfg = cfg.validate()
+        self.cfg = copy.deepcopy(validated(cfg))  # the CLI validated it already: scenario.toml is read once
         self.out = Path(out)
         self.progress = progress
         self.lock = locked_setup(self.out, lambda: self._setup(resume, force))
