@@ -29,7 +29,7 @@ WORKERS ?= 2
 RECOG_UPDATES ?= 150000
 RECOG_OUT ?= runs/recog-$(SCENARIO)
 
-.PHONY: help install test test-fast test-all networks check-networks rollout render bench train-bottleneck train-merge eval voi check-checkpoint seeds sweep-quick recog recog-bottleneck recog-merge clean
+.PHONY: calibrate help install test test-fast test-all networks check-networks rollout render bench train-bottleneck train-merge eval voi check-checkpoint seeds sweep-quick recog recog-bottleneck recog-merge clean
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-18s %s\n", $$1, $$2}'
@@ -97,6 +97,13 @@ SEED_REFERENCE ?= $(lastword $(SEED_METHODS))
 seeds: $(STAMP)  ## SEED_METHODS (truesvo macad) on SCENARIO for each of SEEDS (SVO=random|choice:0,1; JOBS processes at a time): train or resume (a committed checkpoints/<run> of the same recipe is used as is), evaluate best.pt on EPISODES paired episodes (TrueSVO: true and noise), then the over-seeds tables runs/seeds-SCENARIO[-tag].md
 	$(VENV)/bin/sumo-svo sweep --scenarios $(SCENARIO) --seeds $(SEEDS) --methods $(SEED_METHODS) --reference $(SEED_REFERENCE) \
 	  --steps $(STEPS) --svo $(SVO) --episodes $(EPISODES) --eval-seed $(EVAL_SEED) --jobs $(JOBS) $(ARGS)
+
+CALIB_LAYOUTS ?= packed paper
+calibrate: $(STAMP)  ## issue 19's calibration: MACAD at 40k decisions per spawn layout (grids/calibration.toml, runs/calibration/, resumable) and idm, 200 episodes from seed 50000 per layout -> docs/results/calibration/
+	$(VENV)/bin/sumo-svo sweep --grid grids/calibration.toml --runs runs/calibration --jobs $(JOBS) $(ARGS)
+	for sc in bottleneck merge; do for layout in sparse $(CALIB_LAYOUTS); do \
+	  $(VENV)/bin/sumo-svo rollout --scenario $$sc --policy idm --episodes 200 --seed 50000 --set spawn=$$layout --quiet \
+	    --csv docs/results/calibration/idm-$$sc-$$layout.csv || exit 1; done; done
 
 sweep-quick: $(STAMP)  ## `sumo-svo sweep --quick`: truesvo and macad on the bottleneck at tiny budgets, trained and evaluated in a few minutes (runs/*-quick-s0)
 	$(VENV)/bin/sumo-svo sweep --quick $(ARGS)

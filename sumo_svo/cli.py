@@ -86,23 +86,31 @@ def checkpoint_scenario(args: argparse.Namespace, command: str) -> dict:
     return {"trained_scenario": trained, "allow_other_scenario": True}
 
 
-def _default_spawn(args: argparse.Namespace, trained: str | None) -> dict:
-    """Without `--set spawn=...`, a checkpoint runs on the spawn layout it was trained on (configs saved
-    before named layouts: the layout of that time), on its own scenario; returns what the metadata records."""
-    from .checkpoint import read_manifest
-    from .config import legacy_spawn_layout
+SPAWN_FIELDS = ("spawn", "spawn_length", "spawn_spacing")
 
-    if any(s.split("=", 1)[0].strip() in ("spawn", "env.spawn") for s in getattr(args, "set", [])):
+
+def _default_spawn(args: argparse.Namespace, trained: str | None) -> dict:
+    """Without `--set spawn...=`, a checkpoint runs where it was trained to start: its spawn layout and
+    density knobs (configs saved before named layouts: the layout of that time), on its own scenario.
+    Returns what the metadata records."""
+    from .checkpoint import read_manifest
+    from .config import EnvConfig
+
+    given = {s.split("=", 1)[0].strip().removeprefix("env.") for s in getattr(args, "set", [])}
+    if given & set(SPAWN_FIELDS):
         return {}
     if trained is None or (args.scenario is not None and not _same_scenario(args.scenario, trained)):
         return {}
     config = read_manifest(Path(args.checkpoint)).get("config") or {}
     env = config.get("env", config) if isinstance(config, dict) else {}
-    layout = env.get("spawn") if isinstance(env, dict) and "spawn" in env else legacy_spawn_layout(trained)
-    if not layout:
+    if not isinstance(env, dict):
         return {}
-    args.set = [*args.set, f"spawn={layout}"]
-    return {"trained_spawn": layout}
+    saved = EnvConfig.from_saved({k: v for k, v in env.items() if k in ("scenario", *SPAWN_FIELDS)} | {"scenario": trained})
+    if not saved.spawn:
+        return {}
+    fields = {k: getattr(saved, k) for k in SPAWN_FIELDS}
+    args.set = [*args.set, *(f"{k}={v}" for k, v in fields.items() if v is not None)]
+    return {"trained_spawn": fields}
 
 
 def _same_scenario(a: str, b: str) -> bool:

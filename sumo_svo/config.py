@@ -269,6 +269,13 @@ class EnvConfig:
     def from_dict(cls, data: dict[str, Any]) -> "EnvConfig":
         return _from_dict(cls, data)
 
+    @classmethod
+    def from_saved(cls, data: dict[str, Any]) -> "EnvConfig":
+        """An environment config as saved by a run, a dataset or a CSV's metadata, with the meaning it had:
+        one saved before named spawn layouts meant the layout of that time (LEGACY_SPAWN), not today's
+        default."""
+        return _from_dict(cls, legacy_env_dict(data))
+
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2, sort_keys=True)
 
@@ -304,6 +311,13 @@ LEGACY_SPAWN = {"bottleneck": "sparse", "merge": "sparse"}
 
 def legacy_spawn_layout(scenario: str) -> str:
     return LEGACY_SPAWN.get(str(scenario), "")
+
+
+def legacy_env_dict(env: dict[str, Any]) -> dict[str, Any]:
+    """A saved EnvConfig dict with the fields added since filled as they were meant then (spawn)."""
+    if "spawn" in env:
+        return env
+    return {**env, "spawn": legacy_spawn_layout(env.get("scenario", "bottleneck"))}
 
 
 def scenario_spawn_layout(scenario: str, name: str = "") -> str:
@@ -662,9 +676,8 @@ class TrainConfig:
         reward = data.get("env", {}).get("reward")
         if isinstance(reward, dict) and "own_penalty" not in reward:
             data = {**data, "env": {**data["env"], "reward": {**reward, "own_penalty": "mixed"}}}
-        env = data.get("env")
-        if isinstance(env, dict) and "spawn" not in env:  # saved before named spawn layouts
-            data = {**data, "env": {**env, "spawn": legacy_spawn_layout(env.get("scenario", "bottleneck"))}}
+        if isinstance(data.get("env"), dict):
+            data = {**data, "env": legacy_env_dict(data["env"])}
         return _from_dict(cls, data)
 
 

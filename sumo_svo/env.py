@@ -22,9 +22,12 @@ from .config import ConfigError, EnvConfig, validated
 from .events import CRASH_KINDS, Outcome, classify
 from .features import FeatureBuilder, VehicleHistory
 from .reward import individual_reward, neighbour_mask, svo_mix
-from .networks import ScenarioError
+from .errors import ScenarioError
 from .scenario import load_scenario
 from .sim import AGENT_PREFIX, SumoBridge
+
+RESET_OPTIONS = ("svo", "n_agents")
+"""The keys of SVOEnv.reset(options=...)."""
 
 EVENT_KINDS = CRASH_KINDS + ("arrived", "removed_by_sumo")
 """Per-agent termination events; "removed_by_sumo" = SUMO dropped the agent (never silently)."""
@@ -169,7 +172,7 @@ class SVOEnv:
         """(the given SVOs or None, the episode's agent count or None) from reset's options."""
         if not options:
             return None, n_agents
-        unknown = sorted(set(options) - {"svo", "n_agents"})
+        unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
             raise ConfigError(f"reset(options=...): unknown key(s) {unknown}; accepted: 'svo' ((n,) SVOs in [0, 1]), 'n_agents'")
         if "n_agents" in options:
@@ -394,7 +397,10 @@ class SVOParallelEnv(ParallelEnv):
         return {k: (v[i].astype(np.int8) if v.dtype == np.bool_ else v[i]) for k, v in obs.items()}
 
     def reset(self, seed: int | None = None, options: dict | None = None):
-        obs, info = self.core.reset(seed=seed, options=options)
+        # The core's keys (svo, n_agents) go through; PettingZoo's API test passes arbitrary others, which
+        # the view ignores (the batched core refuses them).
+        known = {k: v for k, v in (options or {}).items() if k in RESET_OPTIONS}
+        obs, info = self.core.reset(seed=seed, options=known or None)
         self.agents = list(self.core.agent_ids)
         infos = {
             a: {"svo": float(info["svo"][i]), "route": self.core.scenario.routes[info["route_index"][i]].id,

@@ -164,13 +164,20 @@ def evaluate_checkpoint(env: SVOEnv, checkpoint: str, runs: list[CheckpointRun],
     once, then for each run its deterministic rollout on the same seeds, CSVs written as episodes end
     (their metadata: the checkpoint, its SHA-256 as verified on load, and `metadata`). Returns each
     run's rows."""
+    out = []
+    policy, meta = checkpoint_policy(env, checkpoint, device=device)
+    for run in runs:
+        policy = policy.with_source(run.source)
+        out.append(rollout(env, policy, policy.name, episodes, seed, run.csv, run.agents_csv, progress=progress,
+                           metadata=meta | (metadata or {}), steps_csv_path=run.steps_csv, first_episode=first_episode))
+    return out
+
+
+def checkpoint_policy(env: SVOEnv, checkpoint: str, source=None, device: str = "cpu"):
+    """(the deterministic LearnedPolicy of a checkpoint for `env`, the metadata its CSVs record: the
+    checkpoint and its SHA-256 as verified on load). The first step of every evaluation of a checkpoint."""
     from .learned import LearnedPolicy, load_policy_and_manifest
 
     net, train_cfg, manifest = load_policy_and_manifest(checkpoint, device, env)
-    meta = {"checkpoint": str(checkpoint), "checkpoint_sha256": manifest["sha256"], **(metadata or {})}
-    out = []
-    for run in runs:
-        policy = LearnedPolicy(net, train_cfg.method, deterministic=True, source=run.source, device=device)
-        out.append(rollout(env, policy, train_cfg.method, episodes, seed, run.csv, run.agents_csv, progress=progress,
-                           metadata=meta, steps_csv_path=run.steps_csv, first_episode=first_episode))
-    return out
+    policy = LearnedPolicy(net, train_cfg.method, deterministic=True, source=source, device=device)
+    return policy, {"checkpoint": str(checkpoint), "checkpoint_sha256": manifest["sha256"]}

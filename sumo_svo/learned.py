@@ -32,6 +32,10 @@ class LearnedPolicy:
         self.device = resolve_device(device) if isinstance(device, str) else torch.device(device)
         self.name = self.method.name
 
+    def with_source(self, source: SVOSource | None) -> "LearnedPolicy":
+        """The same network and method with another neighbour-SVO source (None: the training source)."""
+        return LearnedPolicy(self.policy, self.method.name, self.deterministic, source, self.device)
+
     def reset(self, seed: int | None) -> None:
         self.source.reset(seed)
 

@@ -230,11 +230,6 @@ class Scenario:
             raise ScenarioError(f"{self.folder}/scenario.toml: spawn layout {layout!r} has no slot")
         return SpawnSlots(layout, np.stack([xs, ys], axis=1), np.asarray(hs), lanes, route_sets, np.asarray(positions))
 
-    @property
-    def capacity(self) -> int:
-        """How many agents the default spawn layout holds at once."""
-        return self.spawn_slots().capacity
-
     # ------------------------------------------------------------------ rasters
     def _bounds(self) -> tuple[float, float, float, float]:
         """Bounding box of every lane surface and junction shape (sumolib's own bbox ignores lane widths)."""

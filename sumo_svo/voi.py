@@ -36,7 +36,7 @@ def slug(source: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "-", f"{prefix}-{arg}" if arg else prefix)
 
 
-def _done(out: Path, spec: str, checkpoint: str, episodes: int, seed: int, cfg: EnvConfig) -> bool:
+def _done(out: Path, spec: str, checkpoint: str, episodes: int, seed: int, cfg: EnvConfig, sha: str) -> bool:
     """The CSVs of `spec` in `out` already hold this evaluation (same checkpoint, environment config,
     seeds and count, and a complete agents CSV)."""
     from .metrics import read_metadata, read_rows
@@ -45,10 +45,13 @@ def _done(out: Path, spec: str, checkpoint: str, episodes: int, seed: int, cfg: 
     if not (ep.exists() and ag.exists()):
         return False
     meta, rows = read_metadata(ep), read_rows(ep)
-    same = meta.get("checkpoint_sha256") == _sha(checkpoint) if "checkpoint_sha256" in meta else meta.get("checkpoint") == str(checkpoint)
+    same = meta.get("checkpoint_sha256") == sha if "checkpoint_sha256" in meta else meta.get("checkpoint") == str(checkpoint)
     agents = read_rows(ag)
     config = json.loads(json.dumps(cfg.to_dict()))  # as the metadata holds it (tuples become lists)
-    return (same and meta.get("neighbour_svo") == spec and meta.get("config") == config
+    saved = meta.get("config")
+    if isinstance(saved, dict):  # written before fields added since (spawn): read with their meaning then
+        saved = json.loads(json.dumps(EnvConfig.from_saved(saved).validate().to_dict()))
+    return (same and meta.get("neighbour_svo") == spec and saved == config
             and [int(r["seed"]) for r in rows] == list(range(seed, seed + episodes))
             and {int(r["episode"]) for r in agents} == set(range(episodes)))
 
@@ -70,7 +73,8 @@ def evaluate_sources(cfg: EnvConfig, checkpoint: str, sources: list[str], episod
     from .svo_sources import parse_source
 
     parsed = [parse_source(s) for s in sources]  # every spec checked before SUMO starts
-    todo = [(spec, src) for spec, src in zip(sources, parsed) if not (reuse and _done(out, spec, checkpoint, episodes, seed, cfg))]
+    sha = _sha(checkpoint) if reuse else ""  # once for every source's check
+    todo = [(spec, src) for spec, src in zip(sources, parsed) if not (reuse and _done(out, spec, checkpoint, episodes, seed, cfg, sha))]
     if not todo:
         return
     env = SVOEnv(cfg)

@@ -95,7 +95,8 @@ def test_eval_runs_a_checkpoint_on_its_own_scenario_unless_told(tmp_path):
     assert run("eval", "--checkpoint", merge, "--csv", str(own), *quick).returncode == 0  # no --scenario: the merge
     assert read_rows(own)[0]["scenario"] == "merge" and read_metadata(own)["trained_scenario"] == "merge"
     # ... and on its own spawn layout (saved before named layouts: sparse), unless --set spawn= says otherwise.
-    assert read_metadata(own)["trained_spawn"] == "sparse" and read_metadata(own)["config"]["spawn"] == "sparse"
+    trained_spawn = {"spawn": "sparse", "spawn_length": None, "spawn_spacing": None}
+    assert read_metadata(own)["trained_spawn"] == trained_spawn and read_metadata(own)["config"]["spawn"] == "sparse"
     paper = tmp_path / "paper.csv"
     assert run("eval", "--checkpoint", merge, "--csv", str(paper), "--set", "spawn=paper", *quick).returncode == 0
     assert read_metadata(paper)["config"]["spawn"] == "paper" and "trained_spawn" not in read_metadata(paper)

@@ -115,3 +115,21 @@ def test_the_pettingzoo_view_passes_options():
         assert [infos[a]["svo"] for a in env.agents] == pytest.approx([0.1, 0.5, 0.9])
     finally:
         env.close()
+
+
+def test_a_checkpoint_is_evaluated_at_its_training_density(tmp_path):
+    """eval / voi / collect carry the layout and both density knobs of the training config, unless given."""
+    import argparse
+
+    from sumo_svo.cli import _default_spawn
+
+    ckpt = tmp_path / "best.pt"
+    ckpt.write_bytes(b"")
+    config = TrainConfig(env=EnvConfig(scenario="bottleneck", spawn="sparse", spawn_length=32.0)).validate().to_dict()
+    (tmp_path / "best.json").write_text(json.dumps({"config": config}))
+    args = argparse.Namespace(checkpoint=str(ckpt), scenario=None, set=["horizon=50"])
+    meta = _default_spawn(args, "bottleneck")
+    assert args.set == ["horizon=50", "spawn=sparse", "spawn_length=32.0"]
+    assert meta == {"trained_spawn": {"spawn": "sparse", "spawn_length": 32.0, "spawn_spacing": None}}
+    told = argparse.Namespace(checkpoint=str(ckpt), scenario=None, set=["env.spawn_spacing=9"])
+    assert _default_spawn(told, "bottleneck") == {} and told.set == ["env.spawn_spacing=9"]  # the user's choice stands

@@ -108,7 +108,7 @@ def test_resume_mid_episode_continues_exactly(tmp_path):  # K2: N + save + resum
     a = straight.learner.policy.state_dict()
     b = resumed.learner.policy.state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
-    assert (resumed.step, resumed.episode, resumed.sac.updates) == (straight.step, straight.episode, straight.sac.updates)
+    assert (resumed.step, resumed.episode, resumed.learner.updates) == (straight.step, straight.episode, straight.learner.updates)
     ids = [int(r["episode"]) for r in read_rows(tmp_path / "b" / "train.csv")]
     assert ids == list(range(len(ids))) and len(ids) == straight.episode
 

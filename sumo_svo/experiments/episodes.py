@@ -40,7 +40,7 @@ def _policy(env_cfg: dict, checkpoint: str, neighbour_svo: str | None, device: s
 
     from ..config import EnvConfig
     from ..env import SVOEnv
-    from ..learned import LearnedPolicy, load_policy
+    from ..evaluate import checkpoint_policy
     from ..recognition import source as _recog  # noqa: F401 (registers recog:PATH and recog-mean:PATH)
     from ..svo_sources import parse_source
 
@@ -48,13 +48,11 @@ def _policy(env_cfg: dict, checkpoint: str, neighbour_svo: str | None, device: s
         torch.set_num_threads(threads)
     env = SVOEnv(EnvConfig.from_dict(env_cfg))
     try:
-        net, train_cfg = load_policy(checkpoint, device, env)
-        source = parse_source(neighbour_svo) if neighbour_svo else None
-        policy = LearnedPolicy(net, train_cfg.method, deterministic=True, source=source, device=device)
+        policy, _ = checkpoint_policy(env, checkpoint, parse_source(neighbour_svo) if neighbour_svo else None, device)
     except BaseException:
         env.close()
         raise
-    _CACHE.update(key=key, env=env, policy=policy, method=train_cfg.method)
+    _CACHE.update(key=key, env=env, policy=policy, method=policy.name)
     return env, policy
 
 

@@ -124,6 +124,8 @@ def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers:
         argv = ["voi", "--checkpoint", str(source / "best.pt"), "--scenario", run.scenario, "--svo", grid.svo,
                 "--episodes", str(grid.episodes), "--agents", str(grid.agents), "--seed", str(grid.eval_seed),
                 "--sources", *sources, "--reuse", "--out", str(voi), "--quiet", "--resamples", str(resamples)]
+        # The recipe's environment settings hold for its evaluation too (the spawn layout, density, horizon, ...).
+        argv += [x for s in run.sets if s.startswith("env.") for x in ("--set", s[len("env."):])]
         log = str(runs / f"{run.name}.log")
         evaluation = Task(f"{run.name} evaluation", evaluate_task, (commands.main, argv, cwd, str(voi), [f"eval-{slug(s)}.csv" for s in sources]),
                           log=log)

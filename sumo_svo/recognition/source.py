@@ -45,7 +45,7 @@ class RecognitionSource:
         self.reset(None)
 
     def _ensure(self, env) -> None:
-        from .train import load_recognition
+        from .load import load_recognition
 
         if self.net is None or self._scenario != env.scenario.name:
             self.net, self.manifest = load_recognition(self.path, str(self.device), env.features.static_table())

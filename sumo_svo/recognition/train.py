@@ -29,7 +29,7 @@ from ..tensors import observation_tensors
 from .dataset import load_dataset
 
 TRAIN_COLUMNS = ["validation", "updates", "samples", "train_mse", "val_mae", "val_mse", "best_val_mae", "wall_s", "samples_per_s"]
-RECOG_KIND = "recognition"
+from .load import RECOG_KIND, load_recognition  # noqa: F401 (re-exported)
 
 
 def batch_to_torch(data: dict[str, np.ndarray], rows: np.ndarray, device: torch.device) -> dict[str, torch.Tensor]:
@@ -69,32 +69,6 @@ def masked_errors(pred: torch.Tensor, batch: dict[str, torch.Tensor]) -> tuple[t
     return (diff ** 2).sum(), diff.abs().sum(), m.sum()
 
 
-def load_recognition(path: str | Path, device: str = "cpu", static_table: dict | None = None,
-                     variant: str | None = None) -> tuple[RecognitionNetwork, dict]:
-    """A trained recognition network and its manifest. `variant`, when given, must match."""
-    from ..config import RecognitionModelConfig
-
-    path = Path(path)
-    state, manifest = ckpt.load(path)
-    if manifest.get("kind") != RECOG_KIND:
-        raise ckpt.IncompatibleCheckpointError(f"{path} is not a recognition checkpoint (kind {manifest.get('kind')!r}); "
-                                               "train one with `sumo-svo train-recog`")
-    if variant is not None and manifest["model"]["variant"] != variant:
-        raise ckpt.IncompatibleCheckpointError(f"{path} is a {manifest['model']['variant']!r} recognition network, "
-                                               f"not {variant!r}")
-    if static_table is None:
-        raise ConfigError("load_recognition needs the map's polyline table (env.features.static_table())")
-    cfg = RecognitionModelConfig(**manifest["model"])
-    table = {k: torch.as_tensor(v) for k, v in static_table.items()}
-    net = RecognitionNetwork(cfg, table, manifest["observation"]["perception_range"], manifest["observation"]["history"])
-    try:
-        net.load_state_dict(state["model"])
-    except RuntimeError as exc:
-        raise ckpt.IncompatibleCheckpointError(f"{path}: the saved network does not fit ({exc})") from None
-    net.to(torch.device(device)).eval()
-    return net, manifest
-
-
 class RecognitionTrainer:
     def __init__(self, cfg: RecognitionTrainConfig, data_dir: str | Path, out: str | Path, resume: bool = False,
                  progress: bool = True):
@@ -115,7 +89,7 @@ class RecognitionTrainer:
             torch.set_num_threads(cfg.threads)
         self.device = torch.device(cfg.device)
         self.data, self.dataset = load_dataset(data_dir)
-        env_cfg = EnvConfig.from_dict(self.dataset["env"])
+        env_cfg = EnvConfig.from_saved(self.dataset["env"])
         scenario = load_scenario(env_cfg.scenario, env_cfg.events, env_cfg.observation)
         self.static_table = FeatureBuilder(scenario, env_cfg.observation, env_cfg.vehicle).static_table()
         obs = env_cfg.observation
