@@ -322,6 +322,23 @@ def cmd_voi(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_shared_svo(args: argparse.Namespace) -> int:
+    from .shared_svo import DEFAULT_VALUES, evaluate_shared_svo
+
+    set_threads("shared-svo", args.threads)
+    scenario_meta = checkpoint_scenario(args, "shared-svo")
+    cfg = env_config(args)
+    values = args.values or ([0.0, 0.5, 1.0] if args.quick else list(DEFAULT_VALUES))
+    episodes = 10 if args.quick and args.episodes == 200 else args.episodes
+    paths = evaluate_shared_svo(cfg, args.checkpoint, values, episodes, args.seed, args.out, device=args.device,
+                                progress=not args.quiet, reuse=args.reuse, metadata=scenario_meta)
+    from .analysis.shared_svo import shared_svo_table
+
+    print(shared_svo_table([f"{Path(args.checkpoint).parent.name}={args.out}"], resamples=2000))
+    print(f"per-episode rows: {', '.join(str(p) for p in paths)}")
+    return 0
+
+
 def cmd_table(args: argparse.Namespace) -> int:
     """`sumo-svo table KIND`: a Markdown table from result files alone (sumo_svo.analysis)."""
     from .analysis import recognition, seeds, tables, voi
@@ -345,6 +362,10 @@ def cmd_table(args: argparse.Namespace) -> int:
         text = tables.svo_table(args.csv, args.bins)
     elif kind == "voi":
         text = voi.voi_summary(args.reports)
+    elif kind == "shared-svo":
+        from .analysis.shared_svo import shared_svo_table
+
+        text = shared_svo_table(args.folders, args.metric, args.reference, args.resamples)
     elif kind == "recog":
         text = recognition.runs_table(args.folders)
     else:  # recog-curves
@@ -363,6 +384,10 @@ def cmd_plot(args: argparse.Namespace) -> int:
         from .analysis.training import plot_training
 
         plot_training(args.runs, args.out, args.window)
+    elif args.kind == "shared-svo":
+        from .analysis.shared_svo import plot_shared_svo
+
+        plot_shared_svo(args.folders, args.out, args.reference)
     else:  # recog-curves
         from .analysis.recognition import plot_curves, read_curves
 
@@ -420,6 +445,11 @@ def add_analysis_parsers(sub) -> None:
     p.add_argument("--bins", type=int, default=5, help="equal SVO bins over [0, 1]")
     p = kind("voi", "value-of-information summary, one row per `sumo-svo voi` report folder")
     p.add_argument("reports", nargs="+", metavar="LABEL=FOLDER")
+    p = kind("shared-svo", "success (or --metric) against a shared SVO, one column per `sumo-svo shared-svo` folder")
+    p.add_argument("folders", nargs="+", metavar="LABEL=FOLDER")
+    p.add_argument("--metric", default="success", help="an episode column (percent)")
+    p.add_argument("--reference", help="the label the others are compared with, paired by phi and episode (e.g. MACAD)")
+    p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples")
     p = kind("recog", "recognition runs from their best.json and train.csv")
     p.add_argument("folders", nargs="+", metavar="RECOG_RUN")
     p = kind("recog-curves", "recognition error per variant and agent count, from scripts/recog_curves.py CSVs")
@@ -430,6 +460,11 @@ def add_analysis_parsers(sub) -> None:
     p = kinds.add_parser("training", help="training curves (success, speed) of run folders, with their evaluations")
     p.add_argument("runs", nargs="+", metavar="RUN_DIR")
     p.add_argument("--window", type=int, default=50, help="episodes in the rolling mean of training rows")
+    p.add_argument("--out", required=True, help="image file (.png, .pdf, ...)")
+    p.set_defaults(func=cmd_plot)
+    p = kinds.add_parser("shared-svo", help="Fig. 3: success and speed against a shared SVO, one line per folder")
+    p.add_argument("folders", nargs="+", metavar="LABEL=FOLDER")
+    p.add_argument("--reference", help="the label drawn dashed (MACAD in the paper)")
     p.add_argument("--out", required=True, help="image file (.png, .pdf, ...)")
     p.set_defaults(func=cmd_plot)
     p = kinds.add_parser("recog-curves", help="recognition error against agents and against the decision step")
@@ -552,6 +587,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples")
     add_torch_args(p)
     p.set_defaults(func=cmd_voi)
+
+    p = sub.add_parser("shared-svo", help="success against a shared SVO (the paper's Fig. 3): every agent given the same "
+                                          "phi, for each phi of --values, on the same episode seeds")
+    add_env_args(p, from_checkpoint=True)
+    p.add_argument("--checkpoint", required=True)
+    p.add_argument("--values", type=float, nargs="+", help="the shared SVOs (default 0, 0.1, ..., 1)")
+    p.add_argument("--episodes", type=int, default=200, help="episodes per value (default 200)")
+    p.add_argument("--quick", action="store_true", help="phi in {0, 0.5, 1} and 10 episodes each (a smoke run)")
+    p.add_argument("--seed", type=int, default=0, help="episode k uses seed SEED + k for every value (paired)")
+    p.add_argument("--out", required=True, help="folder for eval-svo<phi>.csv and agents-svo<phi>.csv")
+    p.add_argument("--reuse", action="store_true", help="skip values whose CSVs in --out already hold this evaluation")
+    add_torch_args(p)
+    p.set_defaults(func=cmd_shared_svo)
     add_analysis_parsers(sub)
     add_sweep_parser(sub)
     return parser

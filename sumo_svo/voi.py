@@ -36,9 +36,11 @@ def slug(source: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "-", f"{prefix}-{arg}" if arg else prefix)
 
 
-def _done(out: Path, spec: str, checkpoint: str, episodes: int, seed: int, cfg: EnvConfig, sha: str) -> bool:
+def already_evaluated(out: Path, spec: str, checkpoint: str, episodes: int, seed: int, cfg: EnvConfig, sha: str,
+          neighbour_svo: str | None = "") -> bool:
     """The CSVs of `spec` in `out` already hold this evaluation (same checkpoint, environment config,
-    seeds and count, and a complete agents CSV)."""
+    seeds and count, and a complete agents CSV); `neighbour_svo` is the source they must name ("" = `spec`
+    itself, None = whichever: the method's own)."""
     from .metrics import read_metadata, read_rows
 
     ep, ag = out / f"eval-{slug(spec)}.csv", out / f"agents-{slug(spec)}.csv"
@@ -51,7 +53,8 @@ def _done(out: Path, spec: str, checkpoint: str, episodes: int, seed: int, cfg: 
     saved = meta.get("config")
     if isinstance(saved, dict):  # written before fields added since (spawn): read with their meaning then
         saved = json.loads(json.dumps(EnvConfig.from_saved(saved).validate().to_dict()))
-    return (same and meta.get("neighbour_svo") == spec and saved == config
+    source_ok = neighbour_svo is None or meta.get("neighbour_svo") == (neighbour_svo or spec)  # None: any source
+    return (same and source_ok and saved == config
             and [int(r["seed"]) for r in rows] == list(range(seed, seed + episodes))
             and {int(r["episode"]) for r in agents} == set(range(episodes)))
 
@@ -74,7 +77,7 @@ def evaluate_sources(cfg: EnvConfig, checkpoint: str, sources: list[str], episod
 
     parsed = [parse_source(s) for s in sources]  # every spec checked before SUMO starts
     sha = _sha(checkpoint) if reuse else ""  # once for every source's check
-    todo = [(spec, src) for spec, src in zip(sources, parsed) if not (reuse and _done(out, spec, checkpoint, episodes, seed, cfg, sha))]
+    todo = [(spec, src) for spec, src in zip(sources, parsed) if not (reuse and already_evaluated(out, spec, checkpoint, episodes, seed, cfg, sha))]
     if not todo:
         return
     env = SVOEnv(cfg)

@@ -184,7 +184,7 @@ def test_reuse_recognises_an_evaluation_already_written(tmp_path):
 
     from sumo_svo.checkpoint import sha256
     from sumo_svo.config import EnvConfig
-    from sumo_svo.voi import _done
+    from sumo_svo.voi import already_evaluated
 
     cfg = EnvConfig(scenario="bottleneck", n_agents=20).validate()  # as voi validates it
     ck = tmp_path / "best.pt"
@@ -195,9 +195,9 @@ def test_reuse_recognises_an_evaluation_already_written(tmp_path):
         meta = {"checkpoint_sha256": sha256(ck), "neighbour_svo": "true", "config": saved}
         (tmp_path / "eval-true.csv").write_text("# " + json.dumps(meta) + "\nepisode,seed\n0,5\n1,6\n")
         (tmp_path / "agents-true.csv").write_text("# {}\nepisode,agent\n0,a\n1,a\n")
-        assert _done(tmp_path, "true", str(ck), 2, 5, cfg, sha256(ck))
-    assert not _done(tmp_path, "true", str(ck), 2, 6, cfg, sha256(ck))  # other seeds
-    assert not _done(tmp_path, "true", str(ck), 2, 5, EnvConfig(scenario="merge", n_agents=20).validate(), sha256(ck))
-    assert not _done(tmp_path, "true", str(ck), 2, 5, EnvConfig(scenario="bottleneck", n_agents=20, spawn="paper").validate(), sha256(ck))
+        assert already_evaluated(tmp_path, "true", str(ck), 2, 5, cfg, sha256(ck))
+    assert not already_evaluated(tmp_path, "true", str(ck), 2, 6, cfg, sha256(ck))  # other seeds
+    assert not already_evaluated(tmp_path, "true", str(ck), 2, 5, EnvConfig(scenario="merge", n_agents=20).validate(), sha256(ck))
+    assert not already_evaluated(tmp_path, "true", str(ck), 2, 5, EnvConfig(scenario="bottleneck", n_agents=20, spawn="paper").validate(), sha256(ck))
     ck.write_bytes(b"other weights")
-    assert not _done(tmp_path, "true", str(ck), 2, 5, cfg, sha256(ck))  # best.pt changed
+    assert not already_evaluated(tmp_path, "true", str(ck), 2, 5, cfg, sha256(ck))  # best.pt changed

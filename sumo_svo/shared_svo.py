@@ -1,0 +1,56 @@
+"""Success against a shared SVO (the paper's Fig. 3): one checkpoint evaluated with every agent given the
+same fixed SVO phi, for each phi of a list, all on the same episode seeds (paired across phi and across
+checkpoints evaluated with the same seeds).
+
+Outputs in `out/`: `eval-svo<phi>.csv` and `agents-svo<phi>.csv` per value; `sumo-svo table shared-svo`
+and `sumo-svo plot shared-svo` draw the figure from them (sumo_svo.analysis.shared_svo). With `reuse`, a
+value whose CSVs already hold exactly this evaluation is not run again.
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from .config import ConfigError, EnvConfig
+
+DEFAULT_VALUES = tuple(round(0.1 * k, 1) for k in range(11))
+"""phi = 0, 0.1, ..., 1 (the paper's Fig. 3)."""
+
+
+def value_spec(phi: float) -> str:
+    """The file stem of one value: 'svo0.3'."""
+    return f"svo{phi:g}"
+
+
+def evaluate_shared_svo(cfg: EnvConfig, checkpoint: str, values: list[float], episodes: int, seed: int, out: str | Path,
+                        device: str = "cpu", progress: bool = True, reuse: bool = False,
+                        metadata: dict | None = None) -> list[Path]:
+    """Evaluate `checkpoint` with svo = phi for each phi of `values` (cfg's other settings kept); returns the
+    per-episode CSVs in the order of `values`."""
+    from .checkpoint import sha256
+    from .env import SVOEnv
+    from .evaluate import CheckpointRun, evaluate_checkpoint
+    from .voi import already_evaluated
+
+    if not values or len(set(values)) != len(values) or not all(0.0 <= v <= 1.0 for v in values):
+        raise ConfigError(f"--values {values}: give distinct SVOs in [0, 1]")
+    if episodes < 1:
+        raise ConfigError(f"--episodes {episodes}: need at least 1")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    sha = sha256(Path(checkpoint)) if reuse else ""
+    paths = []
+    for phi in values:
+        spec = value_spec(phi)
+        phi_cfg = dataclasses.replace(cfg, svo=str(float(phi))).validate()
+        csv, agents = out / f"eval-{spec}.csv", out / f"agents-{spec}.csv"
+        paths.append(csv)
+        if reuse and already_evaluated(out, spec, checkpoint, episodes, seed, phi_cfg, sha, neighbour_svo=None):
+            continue
+        env = SVOEnv(phi_cfg)
+        try:
+            evaluate_checkpoint(env, checkpoint, [CheckpointRun(None, str(csv), str(agents))], episodes, seed,
+                                device=device, progress=progress, metadata={"shared_svo": float(phi), **(metadata or {})})
+        finally:
+            env.close()
+    return paths

@@ -1,0 +1,44 @@
+"""Success against a shared SVO (Fig. 3): the evaluation gives every agent the value, on the same seeds for
+every value, and the table pairs folders by value and episode."""
+from pathlib import Path
+
+import pytest
+
+from sumo_svo.analysis.shared_svo import read_folder, shared_svo_table
+from sumo_svo.errors import ConfigError
+from sumo_svo.metrics import read_metadata, read_rows
+
+ROOT = Path(__file__).resolve().parents[1]
+MACAD = ROOT / "checkpoints" / "bottleneck-macad-s0" / "best.pt"
+
+
+@pytest.mark.sumo
+def test_shared_svo_evaluates_every_value_on_the_same_episodes(tmp_path):
+    from sumo_svo.cli import main
+
+    out = tmp_path / "macad"
+    args = ["shared-svo", "--checkpoint", str(MACAD), "--values", "0", "1", "--episodes", "2", "--agents", "3",
+            "--set", "horizon=4", "--out", str(out), "--quiet"]
+    assert main(args) == 0
+    rows = {phi: read_rows(out / f"eval-svo{phi}.csv") for phi in ("0", "1")}
+    assert [r["seed"] for r in rows["0"]] == [r["seed"] for r in rows["1"]] == ["0", "1"]
+    assert read_metadata(out / "eval-svo1.csv")["config"]["svo"] == "1.0"
+    assert read_metadata(out / "eval-svo1.csv")["shared_svo"] == 1.0
+    assert {r["svo_setting"] for r in rows["1"]} == {"1.0"}
+    before = (out / "eval-svo0.csv").stat().st_mtime_ns
+    assert main(args + ["--reuse"]) == 0
+    assert (out / "eval-svo0.csv").stat().st_mtime_ns == before  # reused, not run again
+    text = shared_svo_table([f"a={out}", f"b={out}"], reference="a", resamples=200)
+    assert "| 0 |" in text and "| 1 |" in text and "+0.0 [+0.0, +0.0]" in text  # a folder against itself
+
+
+def test_the_table_refuses_unpaired_folders_and_missing_files(tmp_path):
+    for name, seeds in (("a", [0, 1]), ("b", [5, 6])):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "eval-svo0.5.csv").write_text(
+            "# {}\nepisode,seed,success,speed\n" + "".join(f"{k},{s},100,50\n" for k, s in enumerate(seeds)))
+    assert list(read_folder(tmp_path / "a")) == [0.5]
+    with pytest.raises(ConfigError, match="other episode seeds"):
+        shared_svo_table([f"a={tmp_path / 'a'}", f"b={tmp_path / 'b'}"], reference="a", resamples=200)
+    with pytest.raises(ConfigError, match="no eval-svo"):
+        read_folder(tmp_path)
