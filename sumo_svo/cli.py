@@ -206,7 +206,10 @@ def train_config(args: argparse.Namespace):
     if args.steps is not None:
         cfg.total_steps = args.steps
     cfg.device = args.device
-    return apply_overrides(cfg, args.set).validate()
+    from .methods import get_method, training_env_settings
+
+    # The method's own environment settings (copo-fixed's SVO distribution), then the user's --set.
+    return apply_overrides(cfg, [*training_env_settings(get_method(args.method), args.scenario), *args.set]).validate()
 
 
 def cmd_train(args: argparse.Namespace) -> int:

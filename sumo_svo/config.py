@@ -141,7 +141,10 @@ class EnvConfig:
     svo: str = "random"
     """"random" draws phi ~ U[0, 1] per agent and episode; a number in [0, 1] gives every agent that SVO;
     "choice:a,b,..." draws each agent's phi uniformly from the listed values (e.g. "choice:0,1": egoists
-    and altruists only)."""
+    and altruists only); "normal:MU,SD" draws phi ~ N(MU, SD) clipped to [0, 1]."""
+    svo_redraw: bool = False
+    """True: before every decision each agent's SVO is drawn again as `svo` says (the authors' CoPO runs,
+    method copo-fixed); False: one SVO per agent and episode."""
     decision_dt: float = 0.25
     """Time between decisions [s] (4 Hz, as the authors)."""
     control_dt: float = 0.025
@@ -245,7 +248,7 @@ class EnvConfig:
 
     def fixed_svo(self) -> float | None:
         """The shared SVO when `svo` is fixed, else None."""
-        if self.svo == "random" or self.svo.startswith("choice:"):
+        if self.svo == "random" or self.svo.startswith(("choice:", "normal:")):
             return None
         return float(self.svo)
 
@@ -256,6 +259,9 @@ class EnvConfig:
     def draw_svo(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """(n,) SVOs of an episode's agents, drawn as `svo` says."""
         fixed, choices = self.fixed_svo(), self.svo_choices()
+        if self.svo.startswith("normal:"):
+            mu, sd = _svo_values(self.svo)
+            return np.clip(rng.normal(mu, sd, n), 0.0, 1.0)
         if fixed is not None:
             return np.full(n, fixed)
         if choices is not None:
@@ -682,8 +688,16 @@ class TrainConfig:
 
 
 def _svo_values(spec: str) -> tuple[float, ...]:
-    """EnvConfig.svo other than "random": a number, or "choice:a,b,...", each in [0, 1]."""
-    forms = "use 'random', a number in [0, 1], or 'choice:a,b,...' with values in [0, 1]"
+    """EnvConfig.svo other than "random": a number, "choice:a,b,..." (each in [0, 1]) or "normal:MU,SD"."""
+    forms = "use 'random', a number in [0, 1], 'choice:a,b,...' with values in [0, 1], or 'normal:MU,SD'"
+    if spec.startswith("normal:"):
+        try:
+            mu, sd = (float(v) for v in spec[len("normal:"):].split(","))
+        except ValueError:
+            raise ConfigError(f"svo={spec!r}: {forms}") from None
+        if not (0.0 <= mu <= 1.0 and 0.0 <= sd):
+            raise ConfigError(f"svo={spec!r}: need MU in [0, 1] and SD >= 0")
+        return mu, sd
     body = spec[len("choice:"):] if spec.startswith("choice:") else spec
     try:
         values = tuple(float(v) for v in body.split(","))

@@ -246,6 +246,8 @@ class SVOEnv:
         own = parts["collision"] + parts["departure"] if cfg.reward.own_penalty == "full" else None
         reward, r_s = svo_mix(parts["total"], self.svo, nbr, cfg.reward.no_neighbour, own, cfg.reward.include_self)
         reward = np.where(acting, reward, 0.0)
+        # The mean reward of the agent and its learned neighbours within d (copo-fixed learns from it).
+        group = np.where(acting, (nbr.astype(float) @ parts["total"] + parts["total"]) / (nbr.sum(axis=1) + 1.0), 0.0)
 
         terminated = (outcome.crash | outcome.arrived | removed) & acting
         truncated = acting & ~terminated & (self.t >= cfg.horizon)
@@ -257,12 +259,15 @@ class SVOEnv:
         self._done = not self.active.any()
 
         self.history.push(poses, acting & ~removed, self.background_ids, self.background_poses)
+        if cfg.svo_redraw:  # the next decision is taken under freshly drawn SVOs (the rewards above used the old)
+            self.svo = cfg.draw_svo(self.np_random, self.n)
         obs, neighbours = self.features.build(self.history, acting, self.svo, self.route_index)
         self.neighbour_index = neighbours
         self.obs = obs  # the latest observation, for policies that are called with the env
         info = {
             "events": {k: getattr(outcome, k) & acting for k in CRASH_KINDS + ("arrived",)} | {"removed_by_sumo": removed},
-            "reward_terms": {k: np.where(acting, v, 0.0) for k, v in parts.items()} | {"neighbour_mean": np.where(acting, r_s, 0.0)},
+            "reward_terms": {k: np.where(acting, v, 0.0) for k, v in parts.items()}
+                            | {"neighbour_mean": np.where(acting, r_s, 0.0), "group_mean": group},
             "neighbour_index": neighbours,
             "progress": outcome.progress,
             "t": self.t,
@@ -273,7 +278,8 @@ class SVOEnv:
         n = self.n
         none = np.zeros(n, dtype=bool)
         info = {"events": {k: none.copy() for k in EVENT_KINDS},
-                "reward_terms": {k: np.zeros(n) for k in ("collision", "departure", "speed", "alive", "total", "neighbour_mean")},
+                "reward_terms": {k: np.zeros(n) for k in ("collision", "departure", "speed", "alive", "total", "neighbour_mean",
+                                                          "group_mean")},
                 "neighbour_index": self.neighbour_index, "progress": np.zeros(n), "t": self.t}
         return StepResult(self.obs, np.zeros(n), none.copy(), none.copy(), none.copy(), info)
 

@@ -10,7 +10,10 @@ them, its extra losses in its own module.
 - `learner`: the learning algorithm, "module:Class" of a class following rl/learner.py's `Learner`
   protocol (imported by the trainer only; evaluation never needs it).
 - `reward(terms)`: the per-transition training reward from the named terms of a step
-  (`REWARD_TERMS`: "mixed" = the SVO-mixed R_i, "own" = the individual r_i, "neighbour_mean" = r^s_i).
+  (`REWARD_TERMS`: "mixed" = the SVO-mixed R_i, "own" = the individual r_i, "neighbour_mean" = r^s_i,
+  "group_mean" = the mean r of the agent and its learned neighbours within d).
+- `env_settings`: per scenario, `env.` overrides its training runs need (applied by `train_config` before the
+  user's own `--set`, which win), e.g. copo-fixed's SVO distribution.
   The replay memory keeps "own" and "neighbour_mean" next to the training reward, so a method that needs
   them separately (CoPO's neighbour critic) finds them there.
 """
@@ -24,8 +27,8 @@ import numpy as np
 from .errors import ConfigError
 from .svo_sources import SVOSource, neighbour_slots, parse_source, true_svo_inputs
 
-REWARD_TERMS = ("mixed", "own", "neighbour_mean")
-STORED_TERMS = ("own", "neighbour_mean")
+REWARD_TERMS = ("mixed", "own", "neighbour_mean", "group_mean")
+STORED_TERMS = ("own", "neighbour_mean", "group_mean")
 """Terms stored per transition besides the training reward."""
 
 
@@ -37,6 +40,7 @@ class Method:
     training_source: str
     reward: Callable[[dict[str, np.ndarray]], np.ndarray]
     learner: str = "sumo_svo.rl.sac:SAC"
+    env_settings: dict[str, tuple[str, ...]] | None = None
 
     def source(self) -> SVOSource:
         """A fresh instance of the training-time neighbour source."""
@@ -65,6 +69,22 @@ register(Method(
     ego_svo=False, training_source="none", reward=lambda t: t["own"]))
 
 
+register(Method(
+    "copo-fixed", "the paper's CoPO row as the authors' code runs it: learns from the mean reward of itself and its "
+    "learned neighbours within d; sees only its own SVO, redrawn every decision from a fixed normal (bottleneck "
+    "N(0.8, 0.05), merge N(0.5, 0.05)); no learned coordination factor, no extra critics",
+    ego_svo=True, training_source="none", reward=lambda t: t["group_mean"],
+    env_settings={"bottleneck": ("svo=normal:0.8,0.05", "svo_redraw=true"),
+                  "merge": ("svo=normal:0.5,0.05", "svo_redraw=true")}))
+
+
+def training_env_settings(method: Method, scenario: str) -> list[str]:
+    """The `env.KEY=VALUE` overrides a method's training runs on `scenario` take before the user's own."""
+    from pathlib import Path
+
+    return [f"env.{s}" for s in (method.env_settings or {}).get(Path(str(scenario)).name, ())]
+
+
 def get_method(name: str) -> Method:
     """The registered method `name`, or a ConfigError listing the known ones: the one place a method
     name is checked."""
@@ -77,7 +97,8 @@ def get_method(name: str) -> Method:
 def reward_terms(result) -> dict[str, np.ndarray]:
     """The named reward terms of an environment step (StepResult), (N,) each."""
     terms = result.info["reward_terms"]
-    return {"mixed": result.reward, "own": terms["total"], "neighbour_mean": terms["neighbour_mean"]}
+    return {"mixed": result.reward, "own": terms["total"], "neighbour_mean": terms["neighbour_mean"],
+            "group_mean": terms["group_mean"]}
 
 
 def svo_inputs(obs: dict[str, np.ndarray], method: Method | str, source: SVOSource | None = None,
