@@ -165,9 +165,9 @@ def evaluate_checkpoint(env: SVOEnv, checkpoint: str, runs: list[CheckpointRun],
     (their metadata: the checkpoint, its SHA-256 as verified on load, and `metadata`). Returns each
     run's rows."""
     out = []
-    policy, meta = checkpoint_policy(env, checkpoint, device=device)
+    loaded, meta = checkpoint_policy(env, checkpoint, device=device)
     for run in runs:
-        policy = policy.with_source(run.source)
+        policy = loaded.with_source(run.source)
         out.append(rollout(env, policy, policy.name, episodes, seed, run.csv, run.agents_csv, progress=progress,
                            metadata=meta | (metadata or {}), steps_csv_path=run.steps_csv, first_episode=first_episode))
     return out
