@@ -1,76 +1,40 @@
 """Recognition error against the number of agents and against the decision step (the paper's Figs. 4-5).
 
-The decision policy drives with true SVOs (deterministic actions); at every decision each recognition
-network estimates the SVO of every learned agent in each agent's view, and its error is recorded:
-per step the mean |phi_hat - phi| over all valid (agent, neighbour) pairs, per episode the mean of the
-per-step means (the paper's definition, sumo_svo.metrics.recognition_errors). Every variant sees the
-same episodes, so their curves are paired. Writes one CSV row per (variant, agents, episode, step); the
-summary table and the two pictures come from sumo_svo.analysis.recognition (`sumo-svo table recog-curves`,
-`sumo-svo plot recog-curves` read the CSV alone). This script collects, so it runs the environment.
+The collection is the package's now: `sumo-svo recog-curves` (sumo_svo/recognition/curves.py), which
+drives the decision policy in its own training environment (scenario, spawn layout and density, horizon)
+and writes the CSV atomically. This script forwards its collecting command lines there unchanged, so the
+commands of docs/RESULTS.md still work; it still reprints a CSV (`--from-csv`, = `sumo-svo table
+recog-curves` and `sumo-svo plot recog-curves`) and draws the one-episode figure (`--episode-figure`).
 
 Usage:
   python scripts/recog_curves.py --decision checkpoints/bottleneck-truesvo-s0/best.pt --scenario bottleneck \
       --recog full=checkpoints/recog-bottleneck-full/best.pt wo-map=... wo-attention=... \
       --agents 8 10 12 14 16 18 20 --episodes 200 --csv docs/results/recog-curves-bottleneck.csv \
       --plot docs/recog-bottleneck.png
+    (= sumo-svo recog-curves with the same options)
   python scripts/recog_curves.py --from-csv docs/results/recog-curves-bottleneck.csv --plot docs/recog-bottleneck.png
 """
 from __future__ import annotations
 
 import argparse
+import sys
 
 import numpy as np
-import pandas as pd
 
-from sumo_svo.analysis.recognition import CHANCE_ERROR, CURVE_COLUMNS, curves_summary, plot_curves, read_curves
+from sumo_svo.analysis.recognition import CHANCE_ERROR, curves_summary, plot_curves, read_curves
 from sumo_svo.metrics import recognition_errors
+from sumo_svo.recognition.curves import DEFAULT_AGENTS, DEFAULT_EPISODES, DEFAULT_SEED
 
 
-def collect(decision: str, scenario: str, recog: dict[str, str], agents: list[int], episodes: int, seed: int,
-            csv_path: str) -> pd.DataFrame:
-    import torch
-
-    from sumo_svo.config import EnvConfig
-    from sumo_svo.env import SVOEnv
-    from sumo_svo.evaluate import run_episode
-    from sumo_svo.learned import LearnedPolicy, load_policy
-    from sumo_svo.metrics import CsvLog, run_metadata
-    from sumo_svo.recognition.source import RecognitionSource
-    from sumo_svo.svo_sources import neighbour_slots
-
-    torch.set_num_threads(1)
-    env = SVOEnv(EnvConfig(scenario=scenario, n_agents=20))
-    log = CsvLog(csv_path, CURVE_COLUMNS, run_metadata(decision=decision, recog=recog, scenario=scenario, seed=seed))
-    try:
-        net, cfg = load_policy(decision, "cpu", env)
-        policy = LearnedPolicy(net, cfg.method)
-        sources = {v: RecognitionSource(p) for v, p in recog.items()}
-        for n in agents:
-            for k in range(episodes):
-                rows_out = []
-
-                def probe(e, result, n=n, k=k) -> None:
-                    rows = np.flatnonzero(e.active)
-                    if not len(rows):
-                        return
-                    obs = {key: e.obs[key][rows] for key in ("vehicle_type", "vehicles_mask")}
-                    slots = neighbour_slots(obs)
-                    if not slots.any():
-                        return
-                    who = e.neighbour_index[rows]
-                    for variant, src in sources.items():
-                        err = recognition_errors(src.estimate(e, rows), e.svo, who, slots)[slots]
-                        rows_out.append({"scenario": scenario, "variant": variant, "n_agents": n, "episode": k,
-                                         "seed": seed + k, "step": int(e.t), "error": float(err.mean()),
-                                         "pairs": int(slots.sum())})
-
-                run_episode(env, policy, seed + k, on_step=probe, n_agents=n)
-                for r in rows_out:
-                    log.write(r)
-    finally:
-        log.close()
-        env.close()
-    return pd.read_csv(csv_path, comment="#")
+def collect_command(args: argparse.Namespace) -> list[str]:
+    """The `sumo-svo recog-curves` argv of this script's collecting command line."""
+    argv = ["recog-curves", "--decision", args.decision, "--recog", *args.recog, "--agents", *map(str, args.agents),
+            "--episodes", str(args.episodes), "--seed", str(args.seed), "--csv", args.csv]
+    if args.scenario:
+        argv += ["--scenario", args.scenario]
+    if args.plot:
+        argv += ["--plot", args.plot]
+    return argv
 
 
 def episode_figure(decision: str, scenario: str, recog_path: str, seed: int, out: str) -> None:
@@ -82,20 +46,20 @@ def episode_figure(decision: str, scenario: str, recog_path: str, seed: int, out
     import matplotlib.pyplot as plt
     import torch
 
-    from sumo_svo.config import EnvConfig
     from sumo_svo.env import SVOEnv
     from sumo_svo.evaluate import run_episode
-    from sumo_svo.learned import LearnedPolicy, load_policy
+    from sumo_svo.learned import load_learned
+    from sumo_svo.recognition.curves import curves_env_config
     from sumo_svo.recognition.source import RecognitionSource
     from sumo_svo.render import draw_map
     from sumo_svo.svo_sources import neighbour_slots
 
     torch.set_num_threads(1)
-    env = SVOEnv(EnvConfig(scenario=scenario, n_agents=20))
+    env = SVOEnv(curves_env_config(decision, scenario, n_agents=20))  # the policy's training environment
+    scenario = env.scenario.name
     poses, errors = [], []
     try:
-        net, cfg = load_policy(decision, "cpu", env)
-        policy = LearnedPolicy(net, cfg.method)
+        policy, _, _ = load_learned(decision, env)
         src = RecognitionSource(recog_path)
 
         def probe(e, result) -> None:
@@ -139,14 +103,14 @@ def episode_figure(decision: str, scenario: str, recog_path: str, seed: int, out
         env.close()
 
 
-def main() -> None:
+def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--decision")
-    p.add_argument("--scenario", default="bottleneck")
+    p.add_argument("--scenario", help="default: the decision checkpoint's training scenario")
     p.add_argument("--recog", nargs="+", default=[], help="VARIANT=PATH of each recognition checkpoint")
-    p.add_argument("--agents", nargs="+", type=int, default=[8, 10, 12, 14, 16, 18, 20])
-    p.add_argument("--episodes", type=int, default=200, help="episodes per agent count")
-    p.add_argument("--seed", type=int, default=20_000)
+    p.add_argument("--agents", nargs="+", type=int, default=DEFAULT_AGENTS)
+    p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per agent count")
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED)
     p.add_argument("--csv")
     p.add_argument("--from-csv")
     p.add_argument("--plot")
@@ -155,18 +119,21 @@ def main() -> None:
     args = p.parse_args()
     if args.episode_figure:
         episode_figure(args.decision, args.scenario, args.recog[0].split("=", 1)[-1], args.seed, args.episode_figure)
-        return
+        return 0
     if args.from_csv:
         df = read_curves(args.from_csv)
-    else:
-        if not (args.decision and args.recog and args.csv):
-            p.error("--decision, --recog and --csv are needed unless --from-csv")
-        recog = dict(item.split("=", 1) for item in args.recog)
-        df = collect(args.decision, args.scenario, recog, args.agents, args.episodes, args.seed, args.csv)
-    print(curves_summary(df))
-    if args.plot:
-        plot_curves(df, args.plot)
+        print(curves_summary(df))
+        if args.plot:
+            plot_curves(df, args.plot)
+        return 0
+    if not (args.decision and args.recog and args.csv):
+        p.error("--decision, --recog and --csv are needed unless --from-csv")
+    from sumo_svo.cli import main as cli_main
+
+    argv = collect_command(args)
+    print(f"[recog_curves.py] the collection is `sumo-svo {' '.join(argv)}` now; running it", file=sys.stderr)
+    return cli_main(argv)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

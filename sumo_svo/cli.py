@@ -342,6 +342,27 @@ def cmd_shared_svo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_recog_curves(args: argparse.Namespace) -> int:
+    """`sumo-svo recog-curves`: the paper's Figs. 4-5 collected (sumo_svo.recognition.curves)."""
+    from .recognition.curves import collect_curves, curve_plan, curves_env_config, parse_variants
+
+    set_threads("recog-curves", args.threads)
+    recog = parse_variants(args.recog)  # bad input fails before SUMO starts
+    agents, episodes = curve_plan(args.agent_counts, args.episodes, args.quick)
+    scenario_meta = checkpoint_scenario(args, "recog-curves")  # --scenario and the trained spawn layout, as eval
+    cfg = curves_env_config(args.checkpoint, args.scenario, args.set, max(agents))
+    df = collect_curves(cfg, args.checkpoint, recog, agents, episodes, args.seed, args.csv, device=args.device,
+                        progress=not args.quiet, metadata=scenario_meta)
+    from .analysis.recognition import curves_summary, plot_curves
+
+    print(curves_summary(df))
+    print(f"per-step rows: {args.csv}")
+    if args.plot:
+        plot_curves(df, args.plot)
+        print(f"picture: {args.plot}")
+    return 0
+
+
 def cmd_table(args: argparse.Namespace) -> int:
     """`sumo-svo table KIND`: a Markdown table from result files alone (sumo_svo.analysis)."""
     from .analysis import recognition, seeds, tables, voi
@@ -603,6 +624,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reuse", action="store_true", help="skip values whose CSVs in --out already hold this evaluation")
     add_torch_args(p)
     p.set_defaults(func=cmd_shared_svo)
+
+    p = sub.add_parser("recog-curves", help="recognition error against the number of agents and the decision step (the "
+                                            "paper's Figs. 4-5): the decision policy drives with true SVOs in its training "
+                                            "environment, each recognition network scores the same steps")
+    p.add_argument("--decision", dest="checkpoint", required=True, metavar="CKPT", help="the decision policy (.pt) that drives")
+    p.add_argument("--recog", nargs="+", required=True, metavar="LABEL=PATH", help="the recognition checkpoints, one per variant")
+    p.add_argument("--agents", dest="agent_counts", type=int, nargs="+", metavar="N",
+                   help="agent counts (default 8 10 12 14 16 18 20)")
+    p.add_argument("--episodes", type=int, help="episodes per agent count (default 200)")
+    p.add_argument("--seed", type=int, default=20_000, help="episode k uses seed SEED + k at every count (default 20000)")
+    p.add_argument("--csv", required=True, help="one row per variant, agent count, episode and step; written as CSV.partial "
+                                                "and renamed when complete")
+    p.add_argument("--plot", help="also draw the two panels to this image file")
+    p.add_argument("--quick", action="store_true", help="agents 8 and 20, 2 episodes each (a smoke run)")
+    p.add_argument("--scenario", help="default: the one the checkpoint was trained on; another needs --allow-other-scenario")
+    p.add_argument("--allow-other-scenario", action="store_true", help="run on a --scenario the policy was not trained on")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                   help="override a field of the checkpoint's training environment, e.g. --set horizon=60")
+    add_torch_args(p)
+    p.set_defaults(func=cmd_recog_curves)
     add_analysis_parsers(sub)
     add_sweep_parser(sub)
     return parser
@@ -634,8 +675,50 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--runs", default="runs", help="folder of the run folders and tables")
     p.add_argument("--checkpoints", default="checkpoints", help="committed runs that are used as is when of the same recipe")
     p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples of the tables")
+    p.add_argument("--no-train", action="store_true",
+                   help="train nothing: evaluate the run folders and committed runs there are, list the others")
     p.add_argument("--dry-run", action="store_true", help="print what would run and stop")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("reproduce", help="the paper's experiment suite (Table I, Fig. 3, Figs. 4-5) from the committed "
+                                         "checkpoints, or trained first, into one folder of CSVs, tables and figures")
+    p.add_argument("--suite", default="grids/reproduce.toml", help="the suite file (sumo_svo/experiments/reproduce.py)")
+    p.add_argument("--out", help="output folder (default out/reproduce, out/reproduce-quick with --quick)")
+    p.add_argument("--quick", action="store_true", help="a smoke run of a few minutes: one scenario and seed, tiny evaluations")
+    p.add_argument("--train", action="store_true", help="train every run first (into OUT/runs; committed runs ignored)")
+    p.add_argument("--scenarios", nargs="+", help="only these scenarios")
+    p.add_argument("--methods", nargs="+", help="only these methods")
+    p.add_argument("--checkpoints", default="checkpoints", help="the committed runs evaluated without --train")
+    p.add_argument("--jobs", "--workers", dest="workers", type=int, default=2, help="tasks at a time (default 2)")
+    p.add_argument("--ray-address", metavar="auto|HOST:PORT|local", help="run the tasks on Ray (as sweep)")
+    p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples of the tables")
+    p.add_argument("--dry-run", action="store_true", help="print the plan and stop")
+    p.set_defaults(func=cmd_reproduce)
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .experiments.reproduce import Suite, print_plan, reproduce
+    from .experiments.sweep import Commands
+    from .pool import make_pool
+
+    suite = Suite.from_toml(args.suite)
+    for key in ("scenarios", "methods"):
+        if getattr(args, key):
+            setattr(suite.table1, key, getattr(args, key))
+    if args.methods:
+        suite.fig3_methods = [m for m in suite.fig3_methods if m in args.methods]
+        suite.table1.sources = {m: v for m, v in suite.table1.sources.items() if m in args.methods}
+    if args.quick:
+        suite = suite.quick(args.train)
+        if args.resamples == 10_000:
+            args.resamples = 1000
+    suite = suite.validate()
+    out = Path(args.out or ("out/reproduce-quick" if args.quick else "out/reproduce"))
+    print_plan(suite, out, args.train)
+    if args.dry_run:
+        return 0
+    with make_pool(args.workers, args.ray_address) as pool:
+        return reproduce(suite, Commands(main, train_config_of), pool, out, args.checkpoints, args.train, args.resamples)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -655,6 +738,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             setattr(grid, key, getattr(args, key))
     if args.set:
         grid.recipes = {name: [*sets, *args.set] for name, sets in grid.recipes.items()}
+    if args.no_train:
+        grid.train = False
     grid = grid.validate()
     commands = Commands(main, train_config_of)
     if args.dry_run:

@@ -613,12 +613,26 @@ class SACConfig:
 
 
 @dataclass
+class CoPOConfig:
+    """CoPO's coordination factor (LCF) and its global-coordination update (rl/copo.py, docs/copo.md)."""
+
+    lcf_lr: float = 1e-4
+    """Adam learning rate of the LCF distribution's parameters (the original's)."""
+    lcf_init_mu: float = 0.0
+    """Initial mean of the LCF distribution, in [0, 1) (mu = tanh(p0); the original starts at 0)."""
+    lcf_init_sigma: float = 0.1
+    """Initial standard deviation (sigma = exp(clip(p1, -20, 2)); the original's 0.1)."""
+
+
+@dataclass
 class TrainConfig:
     """A training run: environment, method, model, SAC, budget and bookkeeping."""
 
     env: EnvConfig = field(default_factory=EnvConfig)
     model: ModelConfig = field(default_factory=lambda: ModelConfig.preset("small"))
     sac: SACConfig = field(default_factory=SACConfig)
+    copo: CoPOConfig = field(default_factory=CoPOConfig)
+    """Read by the copo method's learner only."""
     method: str = "truesvo"
     """A registered method (sumo_svo.methods.METHODS): "truesvo" (SVO-mixed rewards, its own and its
     neighbours' true SVOs as inputs), "ownsvo" (the same reward, only its own SVO) or "macad" (selfish,
@@ -659,6 +673,10 @@ class TrainConfig:
             raise ConfigError(f"sac.update_every={self.sac.update_every} must be >= 1 and sac.alpha_min={self.sac.alpha_min} >= 0")
         if self.sac.batch_size < 1 or self.sac.buffer_size < self.sac.batch_size:
             raise ConfigError("sac.buffer_size must be >= sac.batch_size >= 1")
+        c = self.copo
+        if not (c.lcf_lr > 0 and 0.0 <= c.lcf_init_mu < 1.0 and c.lcf_init_sigma > 0):
+            raise ConfigError(f"copo: need lcf_lr > 0 (got {c.lcf_lr}), lcf_init_mu in [0, 1) (got {c.lcf_init_mu}) "
+                              f"and lcf_init_sigma > 0 (got {c.lcf_init_sigma})")
         if not 0.0 <= self.best_min_speed <= 100.0:
             raise ConfigError(f"best_min_speed={self.best_min_speed}: a mean speed in % of max_speed, in [0, 100]")
         if self.total_steps < 1:

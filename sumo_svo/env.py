@@ -21,7 +21,7 @@ from . import dynamics as dyn
 from .config import ConfigError, EnvConfig, validated
 from .events import CRASH_KINDS, Outcome, classify
 from .features import FeatureBuilder, VehicleHistory
-from .reward import individual_reward, neighbour_mask, svo_mix
+from .reward import individual_reward, neighbour_mask, svo_mix, team_terms
 from .errors import ScenarioError
 from .scenario import load_scenario
 from .sim import AGENT_PREFIX, SumoBridge
@@ -246,8 +246,7 @@ class SVOEnv:
         own = parts["collision"] + parts["departure"] if cfg.reward.own_penalty == "full" else None
         reward, r_s = svo_mix(parts["total"], self.svo, nbr, cfg.reward.no_neighbour, own, cfg.reward.include_self)
         reward = np.where(acting, reward, 0.0)
-        # The mean reward of the agent and its learned neighbours within d (copo-fixed learns from it).
-        group = np.where(acting, (nbr.astype(float) @ parts["total"] + parts["total"]) / (nbr.sum(axis=1) + 1.0), 0.0)
+        team = team_terms(parts["total"], nbr, acting)  # copo-fixed's group mean and CoPO's global mean
 
         terminated = (outcome.crash | outcome.arrived | removed) & acting
         truncated = acting & ~terminated & (self.t >= cfg.horizon)
@@ -267,7 +266,7 @@ class SVOEnv:
         info = {
             "events": {k: getattr(outcome, k) & acting for k in CRASH_KINDS + ("arrived",)} | {"removed_by_sumo": removed},
             "reward_terms": {k: np.where(acting, v, 0.0) for k, v in parts.items()}
-                            | {"neighbour_mean": np.where(acting, r_s, 0.0), "group_mean": group},
+                            | {"neighbour_mean": np.where(acting, r_s, 0.0)} | team,
             "neighbour_index": neighbours,
             "progress": outcome.progress,
             "t": self.t,
@@ -279,7 +278,7 @@ class SVOEnv:
         none = np.zeros(n, dtype=bool)
         info = {"events": {k: none.copy() for k in EVENT_KINDS},
                 "reward_terms": {k: np.zeros(n) for k in ("collision", "departure", "speed", "alive", "total", "neighbour_mean",
-                                                          "group_mean")},
+                                                          "group_mean", "global_mean")},
                 "neighbour_index": self.neighbour_index, "progress": np.zeros(n), "t": self.t}
         return StepResult(self.obs, np.zeros(n), none.copy(), none.copy(), none.copy(), info)
 

@@ -155,6 +155,7 @@ class CheckpointRun:
     csv: str | None = None
     agents_csv: str | None = None
     steps_csv: str | None = None
+    shared_ego: float | None = None  # for a policy with an ego input (CoPO's LCF): every agent's value, fixed
 
 
 def evaluate_checkpoint(env: SVOEnv, checkpoint: str, runs: list[CheckpointRun], episodes: int, seed: int,
@@ -165,19 +166,23 @@ def evaluate_checkpoint(env: SVOEnv, checkpoint: str, runs: list[CheckpointRun],
     (their metadata: the checkpoint, its SHA-256 as verified on load, and `metadata`). Returns each
     run's rows."""
     out = []
+    from .svo_sources import parse_ego
+
     loaded, meta = checkpoint_policy(env, checkpoint, device=device)
     for run in runs:
         policy = loaded.with_source(run.source)
+        if run.shared_ego is not None and policy.ego is not None:
+            policy = policy.with_ego(parse_ego(f"lcf:{run.shared_ego:g},0"))
+        ego = {"ego_input": policy.ego.spec} if policy.ego is not None else {}  # CoPO's LCF distribution, as used
         out.append(rollout(env, policy, policy.name, episodes, seed, run.csv, run.agents_csv, progress=progress,
-                           metadata=meta | (metadata or {}), steps_csv_path=run.steps_csv, first_episode=first_episode))
+                           metadata=meta | ego | (metadata or {}), steps_csv_path=run.steps_csv, first_episode=first_episode))
     return out
 
 
 def checkpoint_policy(env: SVOEnv, checkpoint: str, source=None, device: str = "cpu"):
     """(the deterministic LearnedPolicy of a checkpoint for `env`, the metadata its CSVs record: the
     checkpoint and its SHA-256 as verified on load). The first step of every evaluation of a checkpoint."""
-    from .learned import LearnedPolicy, load_policy_and_manifest
+    from .learned import load_learned
 
-    net, train_cfg, manifest = load_policy_and_manifest(checkpoint, device, env)
-    policy = LearnedPolicy(net, train_cfg.method, deterministic=True, source=source, device=device)
+    policy, _, manifest = load_learned(checkpoint, env, device, deterministic=True, source=source)
     return policy, {"checkpoint": str(checkpoint), "checkpoint_sha256": manifest["sha256"]}

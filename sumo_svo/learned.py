@@ -15,34 +15,43 @@ from .config import ConfigError, TrainConfig
 from .methods import get_method
 from .nn.decision import ActingPolicy, acting_state
 from .tensors import policy_inputs, resolve_device
-from .svo_sources import SVOSource
+from .svo_sources import LCFInput, SVOSource, parse_ego
 
 
 class LearnedPolicy:
     """A decision policy as a `policy(env) -> actions (N, 2)` callable: one forward for all live agents.
 
     `source` fills the neighbours' SVO inputs (default: the method's training source); the ego's slot
-    follows the method. `reset(seed)` (called by `evaluate.run_episode`) re-seeds the source per episode.
+    follows the method, or `ego` (an ego input, svo_sources.parse_ego: CoPO's coordination factors).
+    `reset(seed)` (called by `evaluate.run_episode`) re-seeds the source and the ego input per episode.
     """
 
     def __init__(self, policy: torch.nn.Module, method: str, deterministic: bool = True,
-                 source: SVOSource | None = None, device: torch.device | str = "cpu"):
+                 source: SVOSource | None = None, device: torch.device | str = "cpu", ego: LCFInput | None = None):
         self.policy, self.method, self.deterministic = policy, get_method(method), deterministic
         self.source = source or self.method.source()
+        self.ego = ego
         self.device = resolve_device(device) if isinstance(device, str) else torch.device(device)
         self.name = self.method.name
 
     def with_source(self, source: SVOSource | None) -> "LearnedPolicy":
-        """The same network and method with another neighbour-SVO source (None: the training source)."""
-        return LearnedPolicy(self.policy, self.method.name, self.deterministic, source, self.device)
+        """The same network, method and ego input with another neighbour-SVO source (None: the training source)."""
+        return LearnedPolicy(self.policy, self.method.name, self.deterministic, source, self.device, self.ego)
+
+    def with_ego(self, ego: LCFInput | None) -> "LearnedPolicy":
+        """The same network, method and source with another ego input (svo_sources.parse_ego)."""
+        return LearnedPolicy(self.policy, self.method.name, self.deterministic, self.source, self.device, ego)
 
     def reset(self, seed: int | None) -> None:
         self.source.reset(seed)
+        if self.ego is not None:
+            self.ego.reset(seed)
 
     def inputs(self, env) -> tuple[np.ndarray, dict[str, torch.Tensor]]:
         """The live rows and the decision policy's torch inputs for them."""
         rows = np.flatnonzero(env.active)
-        return rows, policy_inputs(env.obs, self.method, self.device, rows=rows, source=self.source, env=env)
+        ego = self.ego.values(env.n)[rows] if self.ego is not None else None
+        return rows, policy_inputs(env.obs, self.method, self.device, rows=rows, source=self.source, env=env, ego=ego)
 
     def __call__(self, env) -> np.ndarray:
         actions = np.zeros((env.n, 2))
@@ -95,4 +104,14 @@ def load_policy_and_manifest(path: str | Path, device: str = "cpu", env=None) ->
     except RuntimeError as exc:
         raise ckpt.IncompatibleCheckpointError(f"{path}: the saved networks do not fit ({exc})") from None
     policy.eval()
+    return policy, cfg, manifest
+
+
+def load_learned(path: str | Path, env, device: str = "cpu", deterministic: bool = True,
+                 source: SVOSource | None = None) -> tuple[LearnedPolicy, TrainConfig, dict]:
+    """(the LearnedPolicy of a checkpoint for `env`, the run's config, the manifest): load_policy_and_manifest
+    plus the ego input the checkpoint records ("ego_input", e.g. CoPO's learned lcf:MU,SIGMA)."""
+    net, cfg, manifest = load_policy_and_manifest(path, device, env)
+    policy = LearnedPolicy(net, cfg.method, deterministic=deterministic, source=source, device=device,
+                           ego=parse_ego(manifest.get("ego_input")))
     return policy, cfg, manifest

@@ -11,11 +11,12 @@ them, its extra losses in its own module.
   protocol (imported by the trainer only; evaluation never needs it).
 - `reward(terms)`: the per-transition training reward from the named terms of a step
   (`REWARD_TERMS`: "mixed" = the SVO-mixed R_i, "own" = the individual r_i, "neighbour_mean" = r^s_i,
-  "group_mean" = the mean r of the agent and its learned neighbours within d).
-- `env_settings`: per scenario, `env.` overrides its training runs need (applied by `train_config` before the
+  "group_mean" = the mean r of the agent and its learned neighbours within d, "global_mean" = the mean r
+  of every acting agent).
+- `env_settings`: per scenario ("*": every scenario, before its own), `env.` overrides its training runs need (applied by `train_config` before the
   user's own `--set`, which win), e.g. copo-fixed's SVO distribution.
-  The replay memory keeps "own" and "neighbour_mean" next to the training reward, so a method that needs
-  them separately (CoPO's neighbour critic) finds them there.
+  The replay memory keeps STORED_TERMS next to the training reward, so a method that needs them
+  separately (CoPO's neighbour and global critics) finds them there.
 """
 from __future__ import annotations
 
@@ -25,10 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ConfigError
-from .svo_sources import SVOSource, neighbour_slots, parse_source, true_svo_inputs
+from .svo_sources import SVOSource, fill_ego, neighbour_slots, parse_source, true_svo_inputs
 
-REWARD_TERMS = ("mixed", "own", "neighbour_mean", "group_mean")
-STORED_TERMS = ("own", "neighbour_mean", "group_mean")
+REWARD_TERMS = ("mixed", "own", "neighbour_mean", "group_mean", "global_mean")
+STORED_TERMS = ("own", "neighbour_mean", "group_mean", "global_mean")
 """Terms stored per transition besides the training reward."""
 
 
@@ -78,11 +79,21 @@ register(Method(
                   "merge": ("svo=normal:0.5,0.05", "svo_redraw=true")}))
 
 
+register(Method(
+    "copo", "CoPO (Peng et al. 2021) off-policy: each agent's learned local coordination factor phi ~ N(mu, sigma) in "
+    "its own SVO slot, nobody's SVO; twin Q on its own reward, Q on the neighbour mean (0 with no neighbour, as the "
+    "original), Q on the global mean; the actor follows cos Q_ego + sin Q_nei, (mu, sigma) follow the global "
+    "objective's meta-gradient (rl/copo.py, docs/copo.md)",
+    ego_svo=False, training_source="none", reward=lambda t: t["own"], learner="sumo_svo.rl.copo:CoPO",
+    env_settings={"*": ("reward.no_neighbour=zero",)}))
+
+
 def training_env_settings(method: Method, scenario: str) -> list[str]:
     """The `env.KEY=VALUE` overrides a method's training runs on `scenario` take before the user's own."""
     from pathlib import Path
 
-    return [f"env.{s}" for s in (method.env_settings or {}).get(Path(str(scenario)).name, ())]
+    settings = method.env_settings or {}
+    return [f"env.{s}" for s in (*settings.get("*", ()), *settings.get(Path(str(scenario)).name, ()))]
 
 
 def get_method(name: str) -> Method:
@@ -98,18 +109,21 @@ def reward_terms(result) -> dict[str, np.ndarray]:
     """The named reward terms of an environment step (StepResult), (N,) each."""
     terms = result.info["reward_terms"]
     return {"mixed": result.reward, "own": terms["total"], "neighbour_mean": terms["neighbour_mean"],
-            "group_mean": terms["group_mean"]}
+            "group_mean": terms["group_mean"], "global_mean": terms["global_mean"]}
 
 
 def svo_inputs(obs: dict[str, np.ndarray], method: Method | str, source: SVOSource | None = None,
-               rows: np.ndarray | None = None, env=None) -> np.ndarray:
+               rows: np.ndarray | None = None, env=None, ego: np.ndarray | None = None) -> np.ndarray:
     """(..., V, 2) float32 [svo, known] per vehicle slot: the ego slot by the method, the neighbour slots
     by `source` (default: the method's training source). `rows` (the live agents the observation rows
-    belong to) and `env` are passed to sources that need them."""
+    belong to) and `env` are passed to sources that need them. `ego` (n,), when given, is written into
+    the ego slots instead (an ego input: CoPO's coordination factors, svo_sources.parse_ego)."""
     m = get_method(method) if isinstance(method, str) else method
     out = true_svo_inputs(obs, ego=m.ego_svo)
     out[neighbour_slots(obs)] = 0.0
     (source or _training_source(m)).fill(out, obs, rows, env)
+    if ego is not None:
+        fill_ego(out, np.asarray(ego, dtype=np.float32))
     return out
 
 

@@ -74,3 +74,14 @@ def svo_mix(
     if own_penalty is not None:
         mixed = mixed + (1.0 - np.cos(angle)) * own_penalty
     return mixed, r_s
+
+
+def team_terms(r: np.ndarray, neighbours: np.ndarray, acting: np.ndarray) -> dict[str, np.ndarray]:
+    """The team rewards of a step, (N,) each and 0 for agents not acting, from the individual rewards r (N,),
+    the (N, N) neighbour mask (j != i) and the acting mask:
+    - "group_mean": the mean r over the agent and its neighbours within d (copo-fixed learns from it);
+    - "global_mean": the mean r over every acting agent (CoPO's global reward r^G)."""
+    acting = np.asarray(acting, dtype=bool)
+    group = (neighbours.astype(float) @ r + r) / (neighbours.sum(axis=1) + 1.0)
+    glob = float(r[acting].mean()) if acting.any() else 0.0
+    return {"group_mean": np.where(acting, group, 0.0), "global_mean": np.where(acting, glob, 0.0)}

@@ -1,5 +1,6 @@
 """Success against a shared SVO (the paper's Fig. 3): one checkpoint evaluated with every agent given the
-same fixed SVO phi, for each phi of a list, all on the same episode seeds (paired across phi and across
+same fixed SVO phi (and, for a policy with an ego input such as CoPO, phi as every agent's coordination
+factor: it never reads the episode's SVOs), for each phi of a list, all on the same episode seeds (paired across phi and across
 checkpoints evaluated with the same seeds).
 
 Outputs in `out/`: `eval-svo<phi>.csv` and `agents-svo<phi>.csv` per value; `sumo-svo table shared-svo`
@@ -49,7 +50,8 @@ def evaluate_shared_svo(cfg: EnvConfig, checkpoint: str, values: list[float], ep
             continue
         env = SVOEnv(phi_cfg)
         try:
-            evaluate_checkpoint(env, checkpoint, [CheckpointRun(None, str(csv), str(agents))], episodes, seed,
+            # A policy with an ego input (CoPO) takes phi as every agent's coordination factor too.
+            evaluate_checkpoint(env, checkpoint, [CheckpointRun(None, str(csv), str(agents), shared_ego=float(phi))], episodes, seed,
                                 device=device, progress=progress, metadata={"shared_svo": float(phi), **(metadata or {})})
         finally:
             env.close()

@@ -13,6 +13,11 @@ Sources, by their command-line spelling (`sumo-svo eval --neighbour-svo SPEC`):
 - `none`        `[0, 0]`: the input MACAD sees, "nothing known";
 - `recog:PATH`  estimates of a recognition network (stage 2), registered by `sumo_svo.recognition`.
 
+The ego's slot can instead hold a per-agent value an *ego input* gives (`parse_ego`): CoPO's local coordination
+factor, `lcf:MU,SIGMA` = phi_i ~ N(MU, SIGMA) clipped to [0, 1], drawn per agent at the episode start from a
+generator seeded by the episode seed (known = 1). A CoPO checkpoint records its learned spec; the policy
+then sees that value in place of its own SVO, and the episode's SVOs never.
+
 A source is an object with `reset(seed)` (called at each episode start) and `fill(svo_in, obs, rows,
 env)`, which overwrites the neighbour slots of `svo_in (n, V, 2)` for the live agents `rows`. Sources
 that run a network on the observation (recog) get the whole batched observation, so one forward serves
@@ -30,6 +35,8 @@ from .features import AGENT, EGO, SVO_COLUMN
 
 NOISE_STREAM = 0x5F0
 """Mixed into the episode seed for the noise source, so its draws never coincide with the episode's own."""
+LCF_STREAM = 0x1CF
+"""Mixed into the episode seed for the ego input's draws."""
 
 
 def true_svo_inputs(obs: dict[str, np.ndarray], ego: bool = True) -> np.ndarray:
@@ -166,3 +173,44 @@ def parse_source(spec: str) -> SVOSource:
     if entry is None or bool(sep) != entry[1] or (entry[1] and not arg):
         raise ConfigError(f"unknown neighbour SVO source {spec!r}: use one of {', '.join(accepted_forms())}")
     return entry[0](arg)
+
+
+class LCFInput:
+    """The ego input `lcf:MU,SIGMA`: each agent's coordination factor phi_i = clip(MU + SIGMA eps_i, 0, 1),
+    eps_i ~ N(0, 1) drawn once per episode (at the first decision after `reset(seed)`) for every agent."""
+
+    def __init__(self, mu: float, sigma: float):
+        self.mu, self.sigma = float(mu), float(sigma)
+        self.spec = f"lcf:{self.mu:.6g},{self.sigma:.6g}"
+        self._rng = np.random.default_rng()
+        self._values: np.ndarray | None = None
+
+    def reset(self, seed: int | None) -> None:
+        self._rng = np.random.default_rng(None if seed is None else [int(seed), LCF_STREAM])
+        self._values = None
+
+    def values(self, n: int) -> np.ndarray:
+        """(n,) this episode's phi of agents 0..n-1."""
+        if self._values is None or len(self._values) != n:
+            self._values = np.clip(self.mu + self.sigma * self._rng.standard_normal(n), 0.0, 1.0)
+        return self._values
+
+
+def parse_ego(spec: str | None) -> LCFInput | None:
+    """None | 'lcf:MU,SIGMA' -> the ego input (None: the ego slot follows the method), or a ConfigError."""
+    if spec is None:
+        return None
+    prefix, _, arg = str(spec).partition(":")
+    try:
+        mu, sigma = (float(x) for x in arg.split(","))
+    except ValueError:
+        mu = sigma = float("nan")
+    if prefix != "lcf" or not (np.isfinite(mu) and np.isfinite(sigma) and sigma >= 0):
+        raise ConfigError(f"ego input {spec!r}: use lcf:MU,SIGMA with numbers MU and SIGMA >= 0, e.g. lcf:0.3,0.1")
+    return LCFInput(mu, sigma)
+
+
+def fill_ego(svo_in: np.ndarray, values: np.ndarray) -> None:
+    """Write [value, known = 1] into the ego slot (slot 0) of svo_in (n, V, 2) for n values, in place."""
+    svo_in[:, 0, 0] = values
+    svo_in[:, 0, 1] = 1.0

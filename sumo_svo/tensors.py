@@ -49,11 +49,12 @@ def observation_tensors(obs: dict[str, np.ndarray], device: torch.device, rows: 
 
 
 def policy_inputs(obs: dict[str, np.ndarray], method: Method | str, device: torch.device, rows: np.ndarray | None = None,
-                  source: SVOSource | None = None, env=None) -> dict[str, torch.Tensor]:
+                  source: SVOSource | None = None, env=None, ego: np.ndarray | None = None) -> dict[str, torch.Tensor]:
     """The decision policy's inputs from numpy observations or buffer rows: observation_tensors plus
     `svo_in` (the ego slot by the method, the neighbour slots by `source`, default the method's training
-    source). A `source` sees the picked rows; one that needs more of the observation reads `env.obs[k][rows]`."""
+    source; `ego` (n,) per picked row: an ego input in place of the method's ego slot). A `source` sees the
+    picked rows; one that needs more of the observation reads `env.obs[k][rows]`."""
     out = observation_tensors(obs, device, rows)
     picked = {k: (obs[k][rows] if rows is not None else obs[k]) for k in MODEL_KEYS}
-    out["svo_in"] = torch.as_tensor(svo_inputs(picked, method, source, rows, env), device=device)
+    out["svo_in"] = torch.as_tensor(svo_inputs(picked, method, source, rows, env, ego), device=device)
     return out

@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from sumo_svo.cli import main, train_config_of
+from sumo_svo.errors import ConfigError
 from sumo_svo.experiments.grid import Grid, Run, committed_differences, learns_own_reward_only, svo_tag
 from sumo_svo.experiments.sweep import Commands
 from sumo_svo.pool import LocalPool, Task, make_pool
@@ -117,6 +118,27 @@ def test_a_committed_run_is_reused_only_for_the_same_recipe(tmp_path):
     macad_d50 = want("macad", sets=["env.reward.neighbour_distance=50"])
     assert committed_differences(committed("macad", macad_d50), want("macad"))[0] == {}
     assert learns_own_reward_only("macad") and not learns_own_reward_only("truesvo")
+    # CoPO's stored reward is its own, but its critics learn the neighbour and global terms: mixing matters
+    assert not learns_own_reward_only("copo") and not learns_own_reward_only("copo-fixed")
+
+
+def test_a_grid_that_trains_nothing_skips_what_is_neither_there_nor_committed(tmp_path):
+    from sumo_svo.experiments.grid import run_sources
+    from sumo_svo.experiments.sweep import plan
+
+    grid = Grid(methods=["macad", "truesvo"], seeds=[0], steps=100_000, episodes=2, train=False,
+                sources={"truesvo": ["constant:0.5", "recog:checkpoints/recog-{scenario}-full/best.pt", "noise"]}).validate()
+    p = plan(grid, COMMANDS, tmp_path / "runs", ROOT / "checkpoints", 1, 100)
+    assert p.skipped == [] and [t.name for t in p.tasks] == ["bottleneck-macad-s0 evaluation", "bottleneck-truesvo-s0 evaluation"]
+    truesvo = [r for r in grid.runs() if r.method == "truesvo"][0]
+    assert run_sources(truesvo) == ["true", "noise", "constant:0.5", "recog:checkpoints/recog-bottleneck-full/best.pt"]
+    assert p.tasks[1].args[1][p.tasks[1].args[1].index("--sources") + 1:][:4] == run_sources(truesvo)
+    grid.methods, grid.sources = ["ownsvo", "macad"], {}
+    p = plan(grid.validate(), COMMANDS, tmp_path / "runs", tmp_path / "nothing", 1, 100)
+    assert p.tasks == [] and p.skipped == ["bottleneck-ownsvo-s0", "bottleneck-macad-s0"]
+    assert all("not trained" in note for _, note in p.notes)
+    with pytest.raises(ConfigError, match=r"\[sources\] copo"):
+        Grid(methods=["macad"], sources={"copo": ["noise"]}).validate()
 
 
 @pytest.mark.sumo

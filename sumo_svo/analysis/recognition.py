@@ -1,6 +1,6 @@
 """Recognition results from files: the table of trained recognition runs (their best.json manifests and
 train.csv), and the recognition error against the number of agents and against the decision step (the
-paper's Figs. 4-5) from the curves CSV that scripts/recog_curves.py collects.
+paper's Figs. 4-5) from the curves CSV that `sumo-svo recog-curves` (sumo_svo.recognition.curves) collects.
 
 The error of one step is the mean |phi_hat - phi| over its valid (observer, neighbour) pairs
 (sumo_svo.metrics.recognition_errors, the definition the recognition source uses); an episode's error is
@@ -46,7 +46,7 @@ def read_curves(path: str | Path) -> pd.DataFrame:
     df = pd.read_csv(path, comment="#")
     missing = [c for c in CURVE_COLUMNS if c not in df]
     if missing:
-        raise ConfigError(f"{path}: not a recognition-curves CSV (lacks {missing}); scripts/recog_curves.py writes them")
+        raise ConfigError(f"{path}: not a recognition-curves CSV (lacks {missing}); `sumo-svo recog-curves` writes them")
     return df
 
 

@@ -12,6 +12,10 @@ A grid file (every key optional; the command line overrides it):
     episodes = 200           # paired evaluation episodes of each best.pt, from eval_seed
     eval_seed = 0
     reference = "macad"      # the tables' reference method (default: the last method)
+    train = true             # false: evaluate what exists (run folders, committed runs), train nothing
+
+    [sources]                # neighbour-SVO sources evaluated besides each method's own (sumo-svo voi --sources);
+    truesvo = ["constant:0.5", "none", "recog:checkpoints/recog-{scenario}-full/best.pt"]   # {scenario}: the run's
 
     [recipes.default]        # named `sumo-svo train --set` lists; "default" adds nothing to the names
     set = []
@@ -57,6 +61,12 @@ class Grid:
     """The tables' reference method (None: the last of `methods`)."""
     agents: int = 20
     """Agents per evaluation episode."""
+    sources: dict[str, list[str]] = field(default_factory=dict)
+    """Method -> neighbour-SVO sources evaluated besides the method's own ("{scenario}" becomes the run's
+    scenario name), each into <run>/voi/eval-<source>.csv on the same episodes."""
+    train: bool = True
+    """False: runs with neither a run folder nor a committed run of the same recipe are skipped (listed),
+    not trained."""
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Grid":
@@ -71,15 +81,23 @@ class Grid:
             raise ConfigError(f"grid file {path} does not exist") from None
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"grid file {path}: {exc}") from None
-        known = {"methods", "scenarios", "seeds", "recipes", "steps", "svo", "episodes", "eval_seed", "reference", "agents"}
+        return cls.from_dict(data, f"grid file {path}")
+
+    @classmethod
+    def from_dict(cls, data: dict, where: str = "the grid") -> "Grid":
+        """A grid from a grid file's keys (`where` names it in errors)."""
+        data = dict(data)
+        path = where
+        known = {"methods", "scenarios", "seeds", "recipes", "steps", "svo", "episodes", "eval_seed", "reference", "agents",
+                 "sources", "train"}
         unknown = sorted(set(data) - known)
         if unknown:
-            raise ConfigError(f"grid file {path}: unknown keys {unknown}; known: {sorted(known)}")
+            raise ConfigError(f"{path}: unknown keys {unknown}; known: {sorted(known)}")
         if "recipes" in data:
             recipes = {}
             for name, body in data["recipes"].items():
                 if not isinstance(body, dict) or set(body) - {"set"}:
-                    raise ConfigError(f"grid file {path}: [recipes.{name}] takes one key, set = [\"KEY=VALUE\", ...]")
+                    raise ConfigError(f"{path}: [recipes.{name}] takes one key, set = [\"KEY=VALUE\", ...]")
                 recipes[name] = [str(s) for s in body.get("set", [])]
             data["recipes"] = recipes
         return cls(**data)
@@ -95,6 +113,9 @@ class Grid:
                 raise ConfigError(f"the grid has no {name}")
             if len(set(items)) != len(items):
                 raise ConfigError(f"the grid repeats one of its {name}: {items}")
+        for method, extra in self.sources.items():
+            if method not in self.methods or not isinstance(extra, list):
+                raise ConfigError(f"[sources] {method} = {extra!r}: give a list of sources for one of the methods {self.methods}")
         if self.reference is not None and self.reference not in self.methods:
             raise ConfigError(f"reference {self.reference!r}: not one of the methods {self.methods}")
         for key, least in (("steps", 1), ("episodes", 1), ("eval_seed", 0), ("agents", 1)):
@@ -109,6 +130,17 @@ class Grid:
         """The grid's runs, scenario by scenario, recipe, seed, then method (the order they start in)."""
         return [Run(sc, m, seed, recipe, self) for sc in self.scenarios for recipe in self.recipes
                 for seed in self.seeds for m in self.methods]
+
+
+def run_sources(run: "Run") -> list[str]:
+    """The neighbour-SVO sources a run's evaluation covers: the method's own first (TrueSVO: true, then noise,
+    its value of information), then the grid's extra sources for the method."""
+    from ..methods import get_method
+
+    method = get_method(run.method)
+    own = ["true", "noise"] if method.training_source == "true" else [method.training_source]
+    extra = [s.format(scenario=Path(run.scenario).name) for s in run.grid.sources.get(run.method, [])]
+    return own + [s for s in extra if s not in own]
 
 
 def svo_tag(svo: str) -> str:
@@ -153,13 +185,15 @@ class Run:
 
 
 def learns_own_reward_only(method: str) -> bool:
-    """True for a method whose training reward is the agent's own (settings that mix rewards do not matter)."""
+    """True for a method whose training reward is the agent's own and whose learner reads nothing else of
+    the step (SAC; CoPO's critics read the neighbour and global terms): settings that mix rewards do not matter."""
     import numpy as np
 
-    from ..methods import get_method
+    from ..methods import REWARD_TERMS, get_method
 
-    terms = {k: np.array([float(i)]) for i, k in enumerate(("mixed", "own", "neighbour_mean"))}
-    return get_method(method).reward(terms) is terms["own"]
+    m = get_method(method)
+    terms = {k: np.array([float(i)]) for i, k in enumerate(REWARD_TERMS)}
+    return m.reward(terms) is terms["own"] and m.learner == "sumo_svo.rl.sac:SAC"
 
 
 def committed_differences(folder: Path, want) -> tuple[dict, dict] | None:

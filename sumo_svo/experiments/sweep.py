@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from .grid import Grid, Run, committed_differences, svo_tag
+from .grid import Grid, Run, committed_differences, run_sources, svo_tag
 from ..pool import Outcome, Pool, Task, TaskStopped
 
 STOPPED = 130
@@ -86,6 +86,7 @@ class Plan:
     follow_ups: dict[str, list[Task]]
     evaluations: dict[str, tuple[Run, Path]]  # task name -> (run, where eval-<episodes>.csv goes)
     notes: list[tuple[str, str]]  # (table group, note)
+    skipped: list[str]  # runs neither present nor trained (grid.train false)
 
 
 def _rel(path: Path) -> str:
@@ -97,13 +98,12 @@ def _rel(path: Path) -> str:
 
 def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers: int, resamples: int) -> Plan:
     """The tasks of a sweep, with the reuse rules applied (see the module's docstring)."""
-    from ..methods import get_method
     from ..voi import slug
 
     runs, checkpoints = runs.resolve(), checkpoints.resolve()
     cwd = os.getcwd()
     threads = 1 if workers > 1 else None
-    tasks, follow_ups, evaluations, notes = [], {}, {}, []
+    tasks, follow_ups, evaluations, notes, skipped = [], {}, {}, [], []
     for run in grid.runs():
         folder, committed = runs / run.name, checkpoints / run.name
         source = folder
@@ -118,8 +118,13 @@ def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers:
             elif found is not None:
                 _say(f"{run.name}: {_rel(committed)} was trained otherwise ("
                      + ", ".join(f"{k}: {a} -> {b}" for k, (a, b) in found[0].items()) + f"); training into {_rel(folder)}")
-        method = get_method(run.method)
-        sources = ["true", "noise"] if method.training_source == "true" else [method.training_source]
+        if source is folder and not (folder / "config.json").exists() and not grid.train:
+            notes.append((run.group, f"{run.name}: not trained (no run folder, no committed run of this recipe; "
+                                     "train it with the grid's train = true, e.g. `make reproduce TRAIN=1`)"))
+            _say(f"{run.name}: skipped (nothing to evaluate, and the grid trains nothing)")
+            skipped.append(run.name)
+            continue
+        sources = run_sources(run)
         voi = folder / "voi"
         argv = ["voi", "--checkpoint", str(source / "best.pt"), "--scenario", run.scenario, "--svo", grid.svo,
                 "--episodes", str(grid.episodes), "--agents", str(grid.agents), "--seed", str(grid.eval_seed),
@@ -136,7 +141,7 @@ def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers:
             follow_ups[training.name] = [evaluation]
         else:
             tasks.append(evaluation)
-    return Plan(tasks, follow_ups, evaluations, notes)
+    return Plan(tasks, follow_ups, evaluations, notes, skipped)
 
 
 def run_sweep(grid: Grid, commands: Commands, pool: Pool, runs: str | Path = "runs",
@@ -171,7 +176,7 @@ def run_sweep(grid: Grid, commands: Commands, pool: Pool, runs: str | Path = "ru
             atomic_write_bytes(dst, outcome.value[first].encode("utf-8"))
         _say(f"{name}: done")
 
-    status = tables(grid, runs, p.notes, resamples)
+    status = tables(grid, runs, p.notes, resamples, p.skipped)
     if failed:
         _say(f"{len(failed)} task(s) failed: {', '.join(failed)}")
         return 1
@@ -181,8 +186,9 @@ def run_sweep(grid: Grid, commands: Commands, pool: Pool, runs: str | Path = "ru
     return status
 
 
-def tables(grid: Grid, runs: Path, notes: list[tuple[str, str]], resamples: int) -> int:
-    """The over-seeds tables of each scenario and recipe; 1 when one could not be made."""
+def tables(grid: Grid, runs: Path, notes: list[tuple[str, str]], resamples: int, skipped: list[str] = ()) -> int:
+    """The over-seeds tables of each scenario and recipe, of the methods none of whose runs was `skipped`;
+    1 when one could not be made."""
     from ..analysis.seeds import runner_tables
     from ..checkpoint import atomic_write_bytes
 
@@ -191,9 +197,14 @@ def tables(grid: Grid, runs: Path, notes: list[tuple[str, str]], resamples: int)
         for recipe in grid.recipes:
             run0 = Run(scenario, grid.methods[0], grid.seeds[0], recipe, grid)
             tag = svo_tag(grid.svo) + ("" if recipe == "default" else f"-{recipe}")
+            methods = [m for m in grid.methods
+                       if not any(Run(scenario, m, seed, recipe, grid).name in skipped for seed in grid.seeds)]
+            if not methods:
+                continue
+            reference = grid.reference if grid.reference in methods else None
             try:
-                text = runner_tables(runs, Path(scenario).name, grid.methods, grid.seeds, tag=tag, episodes=grid.episodes,
-                                     reference=grid.reference, resamples=resamples)
+                text = runner_tables(runs, Path(scenario).name, methods, grid.seeds, tag=tag, episodes=grid.episodes,
+                                     reference=reference, resamples=resamples)
             except ConfigError as exc:
                 print(f"[sweep] no table for {run0.group}: {exc}", file=sys.stderr, flush=True)
                 status = 1

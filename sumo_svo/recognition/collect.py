@@ -35,12 +35,12 @@ def _setup(env_cfg: dict, checkpoint: str, stochastic: bool, threads: int) -> No
         import torch
 
         from ..env import SVOEnv
-        from ..learned import LearnedPolicy, load_policy
+        from ..learned import load_learned
 
         torch.set_num_threads(max(threads, 1))
         env = SVOEnv(EnvConfig.from_dict(env_cfg))
-        net, cfg = load_policy(checkpoint, "cpu", env)
-        _WORKER.update(env=env, policy=LearnedPolicy(net, cfg.method, deterministic=not stochastic))
+        policy, _, _ = load_learned(checkpoint, env, "cpu", deterministic=not stochastic)
+        _WORKER.update(env=env, policy=policy)
     except Exception as exc:  # noqa: BLE001 - re-raised in _run_chunk, in the parent's view
         _WORKER["error"] = exc
 

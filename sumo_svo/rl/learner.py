@@ -7,6 +7,11 @@ so a new algorithm is one module plus that entry, and nothing here or in the tra
 
 The actor is kept apart from the rest of the state (`actor_state`): checkpoints store it under its own
 key, and evaluation (sumo_svo.learned) builds only the acting network from it.
+
+Optional, for a learner whose agents see a value of their own in the ego's SVO slot (CoPO's coordination
+factor): `ego_values(extras) -> (N,)` per agent of the episode (from its `episode_extras`), used while
+training, and `ego_spec() -> str` (svo_sources.parse_ego's form, e.g. "lcf:MU,SIGMA"), which checkpoints
+record as "ego_input" so that evaluation draws the same kind of values.
 """
 from __future__ import annotations
 
@@ -71,3 +76,15 @@ def build_learner(method: Method, cfg, static_table: dict[str, np.ndarray], devi
                                "actor_state", "episode_extras", "state_dict", "load_state_dict") if not hasattr(learner, m)]
         raise ConfigError(f"learner {method.learner!r} of method {method.name!r} lacks {missing} (see rl/learner.py)")
     return learner
+
+
+def ego_values(learner, extras: dict[str, np.ndarray]) -> np.ndarray | None:
+    """(N,) the ego-slot values of the episode's agents while training, or None (the method's ego slot)."""
+    fn = getattr(learner, "ego_values", None)
+    return None if fn is None else fn(extras)
+
+
+def ego_spec(learner) -> str | None:
+    """The ego input a checkpoint of this learner records ("lcf:MU,SIGMA"), or None."""
+    fn = getattr(learner, "ego_spec", None)
+    return None if fn is None else fn()

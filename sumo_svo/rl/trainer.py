@@ -40,13 +40,15 @@ from ..methods import get_method
 from ..runs import BOOKKEEPING, StopFlag, config_diff, config_hash, locked_setup  # noqa: F401 (BOOKKEEPING: re-export)
 from .buffer import ReplayBuffer
 from ..tensors import policy_inputs, resolve_device
-from .learner import build_learner
+from ..svo_sources import parse_ego
+from .learner import build_learner, ego_spec, ego_values
 
 TRAIN_COLUMNS = EPISODE_COLUMNS + ["train_step", "updates"]
 """train.csv's columns before the learner's own (its `loss_names`)."""
 EVAL_COLUMNS = EPISODE_COLUMNS + ["train_step"]
 EVAL_SEED_BASE = 1_000_000
 KEEP_CHECKPOINTS = 3
+EXTRAS_STREAM = 0xE7
 
 
 class Trainer:
@@ -69,6 +71,7 @@ class Trainer:
         self.learner = build_learner(self.method, cfg, self.env.features.static_table(), self.device)
         self.buffer = ReplayBuffer(cfg.sac.buffer_size, cfg.env.observation, self.method, self.learner.transition_fields)
         self._extras: dict[str, np.ndarray] = {}
+        self._ego: np.ndarray | None = None
         self.rng = np.random.default_rng(cfg.seed)
         self.step = 0
         self.episode = 0
@@ -105,7 +108,8 @@ class Trainer:
         obs = self.cfg.env.observation
         return {"step": self.step, "episode": self.episode, "method": self.cfg.method, "learner": self.method.learner,
                 "config_hash": config_hash(self.cfg),
-                "config": self.cfg.to_dict(), "observation": dataclasses.asdict(obs), "action_dim": 2}
+                "config": self.cfg.to_dict(), "observation": dataclasses.asdict(obs), "action_dim": 2,
+                "ego_input": ego_spec(self.learner)}
 
     def _resume(self, path: Path, force: bool) -> None:
         try:
@@ -221,7 +225,8 @@ class Trainer:
     def evaluate(self) -> float:
         """Deterministic episodes on fixed seeds at eval_agents agents; rows go to eval.csv. Returns mean success."""
         cfg = self.cfg
-        policy = LearnedPolicy(self.learner.acting_policy(), cfg.method, deterministic=True, device=self.device)
+        policy = LearnedPolicy(self.learner.acting_policy(), cfg.method, deterministic=True, device=self.device,
+                               ego=parse_ego(ego_spec(self.learner)))
         rows = []
         for k in range(cfg.eval_episodes):
             res = run_episode(self.env, policy, EVAL_SEED_BASE + k, n_agents=cfg.eval_agents)
@@ -330,7 +335,11 @@ class Trainer:
         else:
             self._episode_actions = []
             self._rows = buf.start_episode(obs)
-        self._extras = self.learner.episode_extras(env, self.rng) if self.learner.transition_fields else {}
+        # The learner's per-agent values of episode k come from a generator of (seed, k), so that a resumed
+        # episode gets them again; an ego input (CoPO's coordination factors) follows from them.
+        fields = self.learner.transition_fields
+        self._extras = self.learner.episode_extras(env, np.random.default_rng([self.cfg.seed, self.episode, EXTRAS_STREAM])) if fields else {}
+        self._ego = ego_values(self.learner, self._extras)
         return obs
 
     def _decide_and_learn(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -341,7 +350,8 @@ class Trainer:
             actions = self.rng.uniform(-1.0, 1.0, (env.n, 2))
         else:
             actions = np.zeros((env.n, 2))
-            actions[live] = learner.act(policy_inputs(obs, cfg.method, self.device, rows=live))
+            ego = self._ego[live] if self._ego is not None else None
+            actions[live] = learner.act(policy_inputs(obs, cfg.method, self.device, rows=live, ego=ego))
         res = env.step(actions)
         self._episode_actions.append(actions)
         buf.add_step(self._rows, actions, res, extras=self._extras or None)

@@ -1,0 +1,276 @@
+"""The paper's experiment suite in one command (`sumo-svo reproduce`, `make reproduce`): Table I, Fig. 3 and
+Figs. 4-5 regenerated from the committed checkpoints (or retrained first), every table and figure made
+from the CSVs alone.
+
+The suite is a TOML file (grids/reproduce.toml):
+
+    [table1]        a sweep grid (grid.py's keys): methods x scenarios x seeds, evaluated on paired episodes,
+                    with [table1.sources] for the extra neighbour-SVO rows (Recog, noise, constant:0.5)
+    [fig3]          methods, the training seed whose best.pt is drawn, episodes per shared SVO, values
+    [figs45]        the decision method and seed, the recognition variants {label = path with {scenario}},
+                    agent counts, episodes
+    [paper]         the paper's Table I, quoted: <scenario>.<label> = [success, crash, speed]
+
+Phases, each through the pool (local processes or Ray), each resumable (evaluations are reused when their
+CSVs already hold them):
+1. the sweep of [table1] into <out>/runs (committed runs of the same recipe are evaluated, not trained;
+   with `train`, every run is trained into <out>/runs first, committed ones ignored);
+2. Fig. 3: `sumo-svo shared-svo` of each [fig3] method's run, and Figs. 4-5: `sumo-svo recog-curves` of the
+   [figs45] decision run with every variant;
+3. the tables and figures from the CSVs: <out>/table1-<scenario>.md, fig3-<scenario>.{md,png},
+   figs45-<scenario>.{md,png}, and <out>/README.md listing them with what ran.
+
+`quick` shrinks everything to a smoke run of a few minutes (one scenario and seed, 4 episodes, 3 shared
+SVOs, 2 recognition episodes; with `train`, 300-decision trainings).
+"""
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import ConfigError
+from ..pool import Pool, Task
+from .grid import QUICK_SET, Grid, Run, run_sources
+from .sweep import Commands, _cli, _say, run_sweep
+
+LABELS = {"macad": "MACAD", "copo": "CoPO", "copo-fixed": "CoPO (fixed SVO)", "truesvo": "TrueSVO", "ownsvo": "ownsvo"}
+"""Row labels of Table I; an unknown method is shown by its name."""
+PAPER_METRICS = ("success", "crash", "speed")
+
+
+@dataclass
+class Suite:
+    table1: Grid
+    fig3_methods: list[str] = field(default_factory=lambda: ["macad", "copo", "truesvo"])
+    fig3_seed: int = 0
+    fig3_episodes: int = 200
+    fig3_values: list[float] = field(default_factory=lambda: [round(0.1 * k, 1) for k in range(11)])
+    figs45_method: str = "truesvo"
+    figs45_seed: int = 0
+    figs45_variants: dict[str, str] = field(default_factory=dict)
+    figs45_agents: list[int] = field(default_factory=lambda: [8, 10, 12, 14, 16, 18, 20])
+    figs45_episodes: int = 200
+    figs45_episode_seed: int = 20_000
+    """Episode k of the recognition curves uses this + k: past the seeds 0-289 the recognition datasets
+    were collected on, so the curves never score a network on its own training episodes."""
+    paper: dict[str, dict[str, list[float]]] = field(default_factory=dict)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "Suite":
+        try:
+            import tomllib
+        except ModuleNotFoundError:  # Python 3.10
+            import tomli as tomllib
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ConfigError(f"suite file {path} does not exist") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"suite file {path}: {exc}") from None
+        unknown = sorted(set(data) - {"table1", "fig3", "figs45", "paper"})
+        if unknown:
+            raise ConfigError(f"suite file {path}: unknown sections {unknown}; known: table1, fig3, figs45, paper")
+        grid = Grid.from_dict(data.get("table1", {}), f"{path} [table1]")
+        suite = cls(grid, paper=data.get("paper", {}))
+        for section, prefix in (("fig3", "fig3_"), ("figs45", "figs45_")):
+            for key, value in data.get(section, {}).items():
+                if not hasattr(suite, prefix + key):
+                    raise ConfigError(f"suite file {path}: [{section}] has no key {key!r}")
+                setattr(suite, prefix + key, value)
+        return suite
+
+    def validate(self) -> "Suite":
+        self.table1 = self.table1.validate()
+        for m in [*self.fig3_methods, self.figs45_method]:
+            if m not in self.table1.methods:
+                raise ConfigError(f"fig3/figs45 method {m!r}: not one of [table1] methods {self.table1.methods}")
+        for key in ("fig3_seed", "figs45_seed"):
+            if getattr(self, key) not in self.table1.seeds:
+                raise ConfigError(f"{key} {getattr(self, key)}: not one of [table1] seeds {self.table1.seeds}")
+        if self.fig3_episodes < 1 or self.figs45_episodes < 1:
+            raise ConfigError("fig3.episodes and figs45.episodes must be >= 1")
+        return self
+
+    def quick(self, train: bool) -> "Suite":
+        """The smoke version: the first scenario and seed, tiny evaluations (and trainings)."""
+        g = self.table1
+        grid = Grid(methods=list(g.methods), scenarios=g.scenarios[:1], seeds=g.seeds[:1], recipes=dict(g.recipes),
+                    steps=g.steps, svo=g.svo, episodes=4, eval_seed=g.eval_seed, reference=g.reference, agents=g.agents,
+                    sources=dict(g.sources), train=g.train)
+        if train:
+            grid.recipes = {"quick": [*sets, *QUICK_SET] for sets in list(g.recipes.values())[:1]}
+            grid.steps = 300
+        return Suite(grid, self.fig3_methods, grid.seeds[0], 2, [0.0, 0.5, 1.0], self.figs45_method, grid.seeds[0],
+                     dict(self.figs45_variants), [8, 20], 2, self.figs45_episode_seed, self.paper)
+
+
+def _run(suite: Suite, scenario: str, method: str, seed: int) -> Run:
+    return Run(scenario, method, seed, next(iter(suite.table1.recipes)), suite.table1)
+
+
+def best_checkpoint(run: Run, runs: Path, checkpoints: Path | None) -> Path | None:
+    """Where a run's best.pt is: its folder under `runs` (trained here), else the committed run."""
+    for folder in (runs / run.name, *([checkpoints / run.name] if checkpoints else [])):
+        if (folder / "best.pt").exists():
+            return folder / "best.pt"
+    return None
+
+
+def cli_task(main: Callable[[list[str]], int], argv: list[str], cwd: str) -> None:
+    """Pool task: one `sumo-svo ...` command in this worker."""
+    rc = _cli(main, argv, cwd)
+    if rc != 0:
+        raise RuntimeError(f"sumo-svo {argv[0]} exited with status {rc}")
+
+
+def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkpoints: Path | None) -> tuple[list[Task], list[str]]:
+    """Phase 2: the shared-SVO evaluations (Fig. 3) and the recognition curves (Figs. 4-5); notes on what
+    could not run."""
+    cwd, tasks, notes = os.getcwd(), [], []
+    for scenario in suite.table1.scenarios:
+        name = Path(scenario).name
+        for method in suite.fig3_methods:
+            run = _run(suite, scenario, method, suite.fig3_seed)
+            ckpt = best_checkpoint(run, runs, checkpoints)
+            if ckpt is None:
+                notes.append(f"Fig. 3, {name}: no {run.name} to draw")
+                continue
+            argv = ["shared-svo", "--checkpoint", str(ckpt), "--out", str(out / "fig3" / run.name), "--episodes",
+                    str(suite.fig3_episodes), "--seed", str(suite.table1.eval_seed), "--reuse", "--quiet",
+                    "--values", *[f"{v:g}" for v in suite.fig3_values]]
+            tasks.append(Task(f"fig3 {run.name}", cli_task, (commands.main, argv, cwd), log=str(out / "logs" / f"fig3-{run.name}.log")))
+        run = _run(suite, scenario, suite.figs45_method, suite.figs45_seed)
+        ckpt = best_checkpoint(run, runs, checkpoints)
+        variants = {label: path.format(scenario=name) for label, path in suite.figs45_variants.items()}
+        missing = [p for p in variants.values() if not Path(p).exists()]
+        if ckpt is None or not variants or missing:
+            notes.append(f"Figs. 4-5, {name}: " + (f"no {run.name}" if ckpt is None else
+                                                    f"recognition networks missing: {missing or 'none listed'}"))
+            continue
+        argv = ["recog-curves", "--decision", str(ckpt), "--recog", *[f"{k}={v}" for k, v in variants.items()],
+                "--agents", *[str(a) for a in suite.figs45_agents], "--episodes", str(suite.figs45_episodes),
+                "--seed", str(suite.figs45_episode_seed), "--csv", str(out / "figs45" / f"recog-curves-{name}.csv")]
+        tasks.append(Task(f"figs45 {name}", cli_task, (commands.main, argv, cwd), log=str(out / "logs" / f"figs45-{name}.log")))
+    return tasks, notes
+
+
+def table1_groups(suite: Suite, scenario: str, runs: Path) -> tuple[dict[str, list[str]], list[str]]:
+    """{row label: one evaluation CSV per training seed} of Table I for a scenario, and notes on the rows
+    left out (a seed not evaluated)."""
+    from ..voi import slug
+
+    groups, notes = {}, []
+    for method in suite.table1.methods:
+        label = LABELS.get(method, method)
+        run0 = _run(suite, scenario, method, suite.table1.seeds[0])
+        for k, source in enumerate(run_sources(run0)):
+            row = label if k == 0 else ("Recog" if source.startswith("recog") and method == "truesvo"
+                                       else f"{label}, neighbours {source if not source.startswith('recog') else slug(source)}")
+            csvs = [runs / _run(suite, scenario, method, s).name / "voi" / f"eval-{slug(source)}.csv" for s in suite.table1.seeds]
+            if all(p.exists() for p in csvs):
+                groups[row] = [str(p) for p in csvs]
+            else:
+                missing = [s for s, p in zip(suite.table1.seeds, csvs) if not p.exists()]
+                notes.append(f"{row}: no evaluation of training seed(s) {missing} (not trained here and not committed "
+                             "at this recipe: `make reproduce TRAIN=1`, or a failed evaluation: see logs/)")
+    return groups, notes
+
+
+def paper_table(suite: Suite, scenario: str) -> str | None:
+    from ..analysis.markdown import markdown_table
+
+    rows = suite.paper.get(Path(scenario).name)
+    if not rows:
+        return None
+    return markdown_table(["method (the paper's simulator, quoted)", *[f"{m} (%)" for m in PAPER_METRICS]],
+                          [[label, *[f"{v:.1f}" for v in values]] for label, values in rows.items()])
+
+
+def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resamples: int) -> list[Path]:
+    """Phase 3: every table and figure from the CSVs; returns the files written."""
+    from ..analysis.recognition import curves_summary, plot_curves, read_curves
+    from ..analysis.seeds import seeds_table
+    from ..analysis.shared_svo import plot_shared_svo, shared_svo_table
+    from ..checkpoint import atomic_write_bytes
+
+    written = []
+
+    def put(path: Path, text: str) -> None:
+        atomic_write_bytes(path, (text.rstrip() + "\n").encode("utf-8"))
+        written.append(path)
+
+    metrics = list(PAPER_METRICS)
+    for scenario in suite.table1.scenarios:
+        name = Path(scenario).name
+        groups, left_out = table1_groups(suite, scenario, runs)
+        parts = [f"# Table I, {name}: {len(suite.table1.seeds)} training seed(s), {suite.table1.episodes} paired episodes per "
+                 f"seed from seed {suite.table1.eval_seed}, {suite.table1.agents} agents, random SVOs; mean [95 % interval] "
+                 "over seeds and episodes, paired differences"]
+        for reference in ("MACAD", "TrueSVO"):
+            if reference in groups:
+                parts.append(f"Against {reference}:\n\n" + seeds_table(groups, metrics, reference, resamples))
+        if not any(r in groups for r in ("MACAD", "TrueSVO")) and groups:
+            parts.append(seeds_table(groups, metrics, None, resamples))
+        paper = paper_table(suite, scenario)
+        if paper:
+            parts.append("The paper's Table I (their simulator; quoted from the paper, not measured here):\n\n" + paper)
+        if left_out:
+            parts.append("Rows left out:\n" + "\n".join(f"- {n}" for n in left_out))
+        put(out / f"table1-{name}.md", "\n\n".join(parts))
+
+        items = [f"{LABELS.get(m, m)}={out / 'fig3' / _run(suite, scenario, m, suite.fig3_seed).name}"
+                 for m in suite.fig3_methods if (out / "fig3" / _run(suite, scenario, m, suite.fig3_seed).name).is_dir()]
+        if items:
+            ref = "MACAD" if any(i.startswith("MACAD=") for i in items) else None
+            put(out / f"fig3-{name}.md", shared_svo_table(items, "success", ref, resamples) + "\n\n"
+                + shared_svo_table(items, "speed", ref, resamples))
+            plot_shared_svo(items, out / f"fig3-{name}.png", ref)
+            written.append(out / f"fig3-{name}.png")
+        curves = out / "figs45" / f"recog-curves-{name}.csv"
+        if curves.exists():
+            df = read_curves(curves)
+            put(out / f"figs45-{name}.md", curves_summary(df))
+            plot_curves(df, out / f"figs45-{name}.png")
+            written.append(out / f"figs45-{name}.png")
+    index = ["# make reproduce: what was regenerated", "",
+             "Every file below is made from the per-episode CSVs under runs/, fig3/ and figs45/ alone.", ""]
+    index += [f"- {p.relative_to(out)}" for p in written]
+    if notes:
+        index += ["", "Not made, and why:", *[f"- {n}" for n in notes]]
+    put(out / "README.md", "\n".join(index))
+    return written
+
+
+def reproduce(suite: Suite, commands: Commands, pool: Pool, out: str | Path, checkpoints: str | Path | None = "checkpoints",
+              train: bool = False, resamples: int = 10_000) -> int:
+    """Run the suite's three phases on `pool` into `out`; returns the exit status (0: all made)."""
+    out = Path(out)
+    runs = out / "runs"
+    suite.table1.train = train
+    ckpts = None if (train or checkpoints is None) else Path(checkpoints).resolve()
+    _say(f"reproduce: table I ({'training first' if train else 'from ' + str(checkpoints)}) into {runs}")
+    status = run_sweep(suite.table1, commands, pool, runs, ckpts if ckpts else out / "no-committed-runs", resamples)
+    tasks, notes = figure_tasks(suite, commands, out, runs.resolve(), ckpts)
+    failed = []
+    for outcome in pool.run(tasks):
+        _say(f"{outcome.task.name}: {'done' if outcome.ok else 'FAILED, see ' + str(outcome.task.log)}")
+        if not outcome.ok:
+            failed.append(outcome.task.name)
+            notes.append(f"{outcome.task.name}: failed ({outcome.error.strip().splitlines()[-1] if outcome.error.strip() else 'no message'})")
+    written = write_outputs(suite, out, runs, notes, resamples)
+    _say(f"reproduce: {len(written)} tables and figures, listed in {out / 'README.md'}")
+    return 1 if failed else status
+
+
+def print_plan(suite: Suite, out: Path, train: bool, file=sys.stdout) -> None:
+    g = suite.table1
+    print(f"table I: {g.methods} x {g.scenarios} x seeds {g.seeds}, {g.episodes} episodes from {g.eval_seed}"
+          f"{', trained first' if train else ''} -> {out / 'runs'}", file=file)
+    print(f"fig 3: {suite.fig3_methods}, seed {suite.fig3_seed}, values {suite.fig3_values}, {suite.fig3_episodes} episodes",
+          file=file)
+    print(f"figs 4-5: {suite.figs45_method} seed {suite.figs45_seed}, variants {list(suite.figs45_variants)}, "
+          f"agents {suite.figs45_agents}, {suite.figs45_episodes} episodes", file=file)

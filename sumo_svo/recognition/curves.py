@@ -1,0 +1,190 @@
+"""Collect the recognition error against the number of agents and against the decision step (the
+paper's Figs. 4-5): `sumo-svo recog-curves`.
+
+The decision policy drives with true SVOs (deterministic actions) in the environment it was trained in
+(`curves_env_config`); at every decision each recognition network estimates the SVO of every learned
+agent in each agent's view, and its error is recorded: per step the mean |phi_hat - phi| over all valid
+(observer, neighbour) pairs, per episode the mean of the per-step means (the paper's definition,
+sumo_svo.metrics.recognition_errors). Every variant scores the same episodes (agent count n, episode k:
+reset with seed SEED + k), so their curves are paired. One CSV row per (variant, agents, episode, step)
+with a step that has at least one valid pair (sumo_svo.analysis.recognition.CURVE_COLUMNS); the table and
+the two pictures come from sumo_svo.analysis.recognition (`sumo-svo table recog-curves`, `sumo-svo plot
+recog-curves` read the CSV alone).
+
+The CSV appears only complete. Rows go through the project's CsvLog (a metadata comment line, then the
+header, every row flushed and fsynced, a row that fails half-way cut off again), which by itself leaves,
+when the process is interrupted, a well-formed file of the episodes so far: the table would read it as a
+finished collection with fewer episodes or agent counts. So the rows are written to `OUT.csv.partial`,
+renamed to `OUT.csv` once every episode is in: an interrupted collection leaves `OUT.csv.partial` (rows of
+whole episodes, to look at; the next collection overwrites it) and OUT.csv as it was before.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..config import ConfigError, EnvConfig, TrainConfig, apply_overrides
+
+DEFAULT_AGENTS = [8, 10, 12, 14, 16, 18, 20]
+DEFAULT_EPISODES = 200
+DEFAULT_SEED = 20_000
+"""Seeds 20,000+: other than the recognition dataset's (0+) and the test seeds."""
+QUICK_AGENTS = [8, 20]
+QUICK_EPISODES = 2
+
+SPAWN_FIELDS = ("spawn", "spawn_length", "spawn_spacing")
+"""The spawn layout and its density knobs, which go together (the same tuple as sumo_svo.cli.SPAWN_FIELDS;
+a test keeps them equal)."""
+
+
+def curve_plan(agents: list[int] | None, episodes: int | None, quick: bool = False) -> tuple[list[int], int]:
+    """The agent counts and the episodes per count: those given, else --quick's ([8, 20], 2), else the
+    defaults (8, 10, ..., 20; 200)."""
+    agents = list(agents) if agents else list(QUICK_AGENTS if quick else DEFAULT_AGENTS)
+    episodes = episodes if episodes is not None else (QUICK_EPISODES if quick else DEFAULT_EPISODES)
+    _check_plan(agents, episodes)
+    return agents, episodes
+
+
+def _check_plan(agents: list[int], episodes: int) -> None:
+    if episodes < 1:
+        raise ConfigError(f"--episodes {episodes}: need at least 1")
+    if not agents or any(n < 1 for n in agents) or len(set(agents)) != len(agents):
+        raise ConfigError(f"--agents {' '.join(map(str, agents))}: give each agent count (>= 1) once")
+
+
+def parse_variants(items: list[str]) -> dict[str, str]:
+    """['full=PATH', 'wo-map=PATH', ...] -> {label: path}, each label once."""
+    out: dict[str, str] = {}
+    for item in items:
+        label, sep, path = item.partition("=")
+        label, path = label.strip(), path.strip()
+        if not sep or not label or not path:
+            raise ConfigError(f"--recog {item!r}: give LABEL=PATH, e.g. full=checkpoints/recog-bottleneck-full/best.pt")
+        if label in out:
+            raise ConfigError(f"--recog: label {label!r} given twice")
+        out[label] = path
+    if not out:
+        raise ConfigError("--recog: give at least one LABEL=PATH")
+    return out
+
+
+def curves_env_config(checkpoint: str | Path, scenario: str | None = None, overrides: list[str] | tuple = (),
+                      n_agents: int = 20) -> EnvConfig:
+    """The environment of a collection: the decision checkpoint's own training environment (its scenario,
+    spawn layout and density knobs, horizon, spawn speeds and jitter, background traffic, ...; a config
+    saved before named layouts means the layout of that time), with
+    - `scenario` when given (None = the trained one). On another map the trained layout does not carry
+      over (layouts are a scenario's own): that map's default layout, unless `overrides` name one;
+    - the SVOs of the figures: phi ~ U[0, 1] once per agent and episode (svo=random, svo_redraw off), as
+      the recognition data are collected, whatever the policy was trained with;
+    - `n_agents` (the largest count of the collection; run_episode sets each episode's), no GUI, no FCD;
+    - then `overrides` (EnvConfig `--set` items, as `sumo-svo eval` takes them). Naming any of the spawn
+      fields replaces the trained layout as a whole (the others at their defaults), as eval does.
+
+    The command line fills `scenario` and the trained spawn fields with sumo_svo.cli.checkpoint_scenario
+    first (refusing another map without --allow-other-scenario), as eval, voi and collect do."""
+    from ..checkpoint import read_manifest
+
+    saved = read_manifest(Path(checkpoint)).get("config")
+    if not isinstance(saved, dict) or not isinstance(saved.get("env"), dict):
+        raise ConfigError(f"{checkpoint}: its manifest holds no training config; pass a decision policy checkpoint "
+                          "(`sumo-svo train` writes them)")
+    env = TrainConfig.from_saved(saved).env
+    given = {item.split("=", 1)[0].strip().removeprefix("env.") for item in overrides}
+    if (scenario is not None and str(scenario) != str(env.scenario)) or given & set(SPAWN_FIELDS):
+        default = EnvConfig()
+        for key in SPAWN_FIELDS:
+            setattr(env, key, getattr(default, key))
+    if scenario is not None:
+        env.scenario = str(scenario)
+    env.n_agents, env.svo, env.svo_redraw, env.gui, env.fcd_output = n_agents, "random", False, False, None
+    return apply_overrides(env, list(overrides)).validate()
+
+
+def _check_recognition(recog: dict[str, str], scenario: str, decision_sha: str) -> dict[str, dict]:
+    """Refuse a recognition checkpoint of another kind or map before anything runs; return what the
+    metadata records of each: its path, SHA-256, and whether its dataset was collected from this policy."""
+    from ..checkpoint import read_manifest
+
+    out = {}
+    for label, path in recog.items():
+        m = read_manifest(Path(path))
+        if m.get("kind") != "recognition":
+            raise ConfigError(f"--recog {label}={path}: not a recognition checkpoint (kind {m.get('kind')!r}); "
+                              "train one with `sumo-svo train-recog`")
+        if m.get("scenario") != scenario:
+            raise ConfigError(f"--recog {label}={path}: trained on scenario {m.get('scenario')!r}, this collection "
+                              f"runs on {scenario!r}")
+        out[label] = {"path": str(path), "sha256": m.get("sha256"),
+                      "same_decision_policy": (m.get("decision") or {}).get("sha256") == decision_sha}
+    return out
+
+
+def collect_curves(cfg: EnvConfig, decision: str | Path, recog: dict[str, str], agents: list[int], episodes: int,
+                   seed: int, csv_path: str | Path, device: str = "cpu", progress: bool = True,
+                   metadata: dict | None = None):
+    """Run `episodes` episodes at each agent count of `agents` in the environment `cfg` (curves_env_config),
+    the decision checkpoint driving, every recognition network of `recog` ({label: path}) scoring the same
+    steps; write the rows to `csv_path` (atomically: see the module docstring) and return them as a
+    DataFrame. The CSV's metadata line names the decision checkpoint and its SHA-256 (as verified on load),
+    the recognition checkpoints and theirs, the environment config, the seeds and counts, and `metadata`."""
+    from tqdm import tqdm
+
+    from ..analysis.recognition import CURVE_COLUMNS, read_curves
+    from ..env import SVOEnv
+    from ..evaluate import run_episode
+    from ..learned import load_learned
+    from ..metrics import CsvLog, recognition_errors, run_metadata
+    from ..svo_sources import neighbour_slots
+    from .source import RecognitionSource
+
+    agents = list(agents)
+    _check_plan(agents, episodes)
+    recog = dict(recog)
+    if not recog:
+        raise ConfigError("--recog: give at least one LABEL=PATH")
+    csv_path = Path(csv_path)
+    partial = csv_path.with_name(csv_path.name + ".partial")
+    env = SVOEnv(cfg)
+    try:
+        policy, _, manifest = load_learned(decision, env, device, deterministic=True)
+        scenario = env.scenario.name
+        recog_meta = _check_recognition(recog, scenario, manifest["sha256"])
+        sources = {v: RecognitionSource(p, device=device) for v, p in recog.items()}
+        meta = run_metadata(decision=str(decision), checkpoint=str(decision), checkpoint_sha256=manifest["sha256"],
+                            method=policy.name, recog=recog, recog_sha256={v: r["sha256"] for v, r in recog_meta.items()},
+                            recog_same_decision_policy={v: r["same_decision_policy"] for v, r in recog_meta.items()},
+                            scenario=scenario, seed=seed, agents=agents, episodes=episodes, config=env.cfg.to_dict(),
+                            **(metadata or {}))
+        bar = tqdm(total=len(agents) * episodes, disable=not progress, desc=f"{scenario}/recog-curves", unit="ep")
+        with CsvLog(partial, CURVE_COLUMNS, meta) as log, bar:
+            for n in agents:
+                for k in range(episodes):
+                    rows_out: list[dict] = []
+
+                    def probe(e, result, n=n, k=k) -> None:
+                        rows = np.flatnonzero(e.active)
+                        if not len(rows):
+                            return
+                        obs = {key: e.obs[key][rows] for key in ("vehicle_type", "vehicles_mask")}
+                        slots = neighbour_slots(obs)
+                        if not slots.any():
+                            return
+                        who = e.neighbour_index[rows]
+                        for variant, src in sources.items():
+                            err = recognition_errors(src.estimate(e, rows), e.svo, who, slots)[slots]
+                            rows_out.append({"scenario": scenario, "variant": variant, "n_agents": n, "episode": k,
+                                             "seed": seed + k, "step": int(e.t), "error": float(err.mean()),
+                                             "pairs": int(slots.sum())})
+
+                    run_episode(env, policy, seed + k, on_step=probe, n_agents=n)
+                    for r in rows_out:  # whole episodes only
+                        log.write(r)
+                    bar.update()
+    finally:
+        env.close()
+    os.replace(partial, csv_path)  # complete: only now under its name
+    return read_curves(csv_path)

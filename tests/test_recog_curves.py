@@ -1,0 +1,115 @@
+"""`sumo-svo recog-curves` (sumo_svo.recognition.curves): the paper's Figs. 4-5 collected from a decision
+checkpoint in its own training environment, one CSV row per (variant, agents, episode, step)."""
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+
+from sumo_svo.checkpoint import sha256
+from sumo_svo.cli import build_parser, checkpoint_scenario
+from sumo_svo.cli import main as cli_main
+from sumo_svo.config import ConfigError, EnvConfig, TrainConfig
+from sumo_svo.metrics import read_metadata
+from sumo_svo.recognition.curves import SPAWN_FIELDS, curve_plan, curves_env_config, parse_variants
+from tests.conftest import ROOT
+
+DECISION = ROOT / "checkpoints" / "bottleneck-truesvo-s0" / "best.pt"
+FULL = ROOT / "checkpoints" / "recog-bottleneck-full" / "best.pt"
+WO_MAP = ROOT / "checkpoints" / "recog-bottleneck-wo-map" / "best.pt"
+
+
+@pytest.mark.sumo
+def test_recog_curves_writes_every_variant_agents_and_episode_and_the_table_reads_it(tmp_path, capsys, monkeypatch):
+    from sumo_svo.analysis.recognition import CURVE_COLUMNS
+
+    csv = tmp_path / "curves.csv"
+    argv = ["recog-curves", "--decision", str(DECISION), "--recog", f"full={FULL}", f"wo-map={WO_MAP}",
+            "--agents", "8", "--episodes", "1", "--seed", "20000", "--set", "horizon=12", "--csv", str(csv), "--quiet"]
+    assert cli_main(argv) == 0
+    assert "| full | 8 | 1 |" in capsys.readouterr().out
+    df = pd.read_csv(csv, comment="#")
+    assert list(df.columns) == CURVE_COLUMNS
+    assert set(zip(df["variant"], df["n_agents"], df["episode"])) == {("full", 8, 0), ("wo-map", 8, 0)}
+    assert (df["scenario"] == "bottleneck").all() and (df["seed"] == 20000).all()
+    assert df["step"].between(0, 12).all() and (df["pairs"] > 0).all() and df["error"].between(0, 1).all()
+    per_variant = df.groupby("variant")["step"].apply(list)
+    assert per_variant["full"] == per_variant["wo-map"]  # both scored the same steps of the same episode
+    meta = read_metadata(csv)
+    assert meta["checkpoint"] == str(DECISION) and meta["checkpoint_sha256"] == sha256(DECISION)
+    assert meta["recog"] == {"full": str(FULL), "wo-map": str(WO_MAP)} and meta["recog_sha256"]["full"] == sha256(FULL)
+    assert meta["agents"] == [8] and meta["episodes"] == 1 and meta["seed"] == 20000
+    assert meta["config"]["horizon"] == 12 and meta["config"]["spawn"] == "sparse" and meta["trained_scenario"] == "bottleneck"
+    assert not (tmp_path / "curves.csv.partial").exists()
+
+    assert cli_main(["table", "recog-curves", str(csv)]) == 0
+    table = capsys.readouterr().out
+    assert "| full | 8 | 1 |" in table and "| wo-map | 8 | 1 |" in table
+
+    # Interrupted: the complete CSV of before stays as it was, the rows so far are only in CSV.partial.
+    before = csv.read_bytes()
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("sumo_svo.evaluate.run_episode", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        cli_main(argv)
+    assert csv.read_bytes() == before
+    assert (tmp_path / "curves.csv.partial").read_text().splitlines()[1] == ",".join(CURVE_COLUMNS)
+
+
+def _checkpoint(tmp_path, env: EnvConfig):
+    """A decision checkpoint as far as the environment choice reads it: best.pt and its manifest."""
+    ckpt = tmp_path / "best.pt"
+    ckpt.write_bytes(b"")
+    (tmp_path / "best.json").write_text(json.dumps({"config": TrainConfig(env=env).validate().to_dict()}))
+    return ckpt
+
+
+def test_the_environment_is_the_checkpoints_training_environment(tmp_path):
+    trained = EnvConfig(scenario="merge", spawn="packed", spawn_length=40.0, horizon=60, spawn_jitter=0.5,
+                        svo="choice:0,1")
+    ckpt = _checkpoint(tmp_path, trained)
+    assert EnvConfig(scenario="merge").validate().spawn != "packed"  # not the scenario's default layout
+
+    cfg = curves_env_config(ckpt)
+    assert (cfg.scenario, cfg.spawn, cfg.spawn_length, cfg.spawn_spacing) == ("merge", "packed", 40.0, None)
+    assert cfg.horizon == 60 and cfg.spawn_jitter == 0.5 and cfg.n_agents == 20
+    assert cfg.svo == "random" and not cfg.svo_redraw and not cfg.gui  # the figures' SVOs, whatever the training's
+    # --set overrides; naming a spawn field replaces the trained layout as a whole (as eval does)
+    told = curves_env_config(ckpt, overrides=["horizon=30", "spawn_spacing=12"], n_agents=8)
+    assert (told.spawn, told.spawn_length, told.spawn_spacing, told.horizon, told.n_agents) == ("sparse", None, 12.0, 30, 8)
+    # another map: its own default layout, the rest of the training environment kept
+    other = curves_env_config(ckpt, scenario="bottleneck")
+    assert (other.scenario, other.spawn, other.spawn_length, other.horizon) == ("bottleneck", "sparse", None, 60)
+
+
+def test_the_command_line_takes_scenario_and_spawn_from_the_checkpoint(tmp_path, capsys):
+    ckpt = _checkpoint(tmp_path, EnvConfig(scenario="merge", spawn="packed", spawn_length=40.0, horizon=60))
+    base = ["recog-curves", "--decision", str(ckpt), "--recog", "full=r.pt", "--csv", str(tmp_path / "c.csv")]
+    args = build_parser().parse_args([*base, "--set", "horizon=50"])
+    meta = checkpoint_scenario(args, "recog-curves")  # what cmd_recog_curves does first
+    assert args.scenario == "merge" and meta["trained_spawn"] == {"spawn": "packed", "spawn_length": 40.0, "spawn_spacing": None}
+    cfg = curves_env_config(args.checkpoint, args.scenario, args.set)
+    assert (cfg.scenario, cfg.spawn, cfg.spawn_length, cfg.horizon) == ("merge", "packed", 40.0, 50)
+    # another map is refused before anything runs, as eval refuses it
+    assert cli_main([*base, "--scenario", "bottleneck"]) == 2
+    assert "trained on scenario 'merge', not 'bottleneck'" in capsys.readouterr().err
+
+
+def test_plan_variants_and_spawn_fields():
+    import sumo_svo.cli as cli
+
+    assert SPAWN_FIELDS == cli.SPAWN_FIELDS
+    assert curve_plan(None, None, quick=True) == ([8, 20], 2)
+    assert curve_plan(None, None) == ([8, 10, 12, 14, 16, 18, 20], 200)
+    assert curve_plan([8], 1, quick=True) == ([8], 1)  # given counts win over --quick's
+    for agents, episodes in (([8, 8], 1), ([0], 1), ([8], 0)):
+        with pytest.raises(ConfigError):
+            curve_plan(agents, episodes)
+    assert parse_variants(["full=a.pt", "wo-map=b/c.pt"]) == {"full": "a.pt", "wo-map": "b/c.pt"}
+    for bad in (["a.pt"], ["full=a.pt", "full=b.pt"], ["=a.pt"]):
+        with pytest.raises(ConfigError):
+            parse_variants(bad)

@@ -1,0 +1,71 @@
+"""`sumo-svo reproduce` (`make reproduce`): the suite file, and a whole tiny suite (training first) that writes
+every expected CSV, table and figure, CoPO's evaluations drawing its learned coordination factor and Fig. 3
+setting it to the shared value."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from sumo_svo.cli import main, train_config_of
+from sumo_svo.errors import ConfigError
+from sumo_svo.experiments.grid import Grid
+from sumo_svo.experiments.reproduce import Suite, reproduce
+from sumo_svo.experiments.sweep import Commands
+from sumo_svo.metrics import read_metadata
+from sumo_svo.pool import LocalPool
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY_SET = ["model.d_vehicle=12", "model.d_svo=4", "model.point_hidden=8", "model.heads=2", "model.head_hidden=32",
+            "sac.learning_starts=40", "sac.batch_size=32", "sac.buffer_size=5000", "env.horizon=20", "env.n_agents=4",
+            "eval_episodes=1", "eval_agents=4", "checkpoint_every=25", "save_buffer=false"]
+
+
+def test_the_committed_suite_names_the_papers_experiments():
+    suite = Suite.from_toml(ROOT / "grids" / "reproduce.toml").validate()
+    assert suite.table1.methods == ["macad", "copo", "copo-fixed", "truesvo", "ownsvo"]
+    assert suite.table1.seeds == [0, 1, 2] and suite.table1.episodes == 200 and suite.table1.agents == 20
+    assert suite.paper["merge"]["TrueSVO"] == [82.9, 17.2, 60.0]  # quoted from the paper's Table I
+    quick = suite.quick(train=True)
+    assert quick.table1.seeds == [0] and quick.table1.steps == 300 and quick.fig3_values == [0.0, 0.5, 1.0]
+
+
+def test_a_bad_suite_file_says_what_is_wrong(tmp_path):
+    bad = tmp_path / "s.toml"
+    bad.write_text("[table1]\nmethods = ['macad']\n[fig3]\nmethods = ['truesvo']\n")
+    with pytest.raises(ConfigError, match="fig3/figs45 method 'truesvo'"):
+        Suite.from_toml(bad).validate()
+    bad.write_text("[tables]\n")
+    with pytest.raises(ConfigError, match="unknown sections"):
+        Suite.from_toml(bad)
+
+
+@pytest.mark.sumo
+def test_a_tiny_suite_trains_then_writes_every_table_and_figure(tmp_path, monkeypatch):
+    monkeypatch.chdir(ROOT)  # the suite's recognition paths are relative to the checkout
+    grid = Grid(methods=["macad", "copo", "truesvo"], scenarios=["bottleneck"], seeds=[0], recipes={"tiny": TINY_SET},
+                steps=60, episodes=2, agents=4, reference="macad",
+                sources={"truesvo": ["recog:checkpoints/recog-{scenario}-full/best.pt"]})
+    suite = Suite(grid, fig3_methods=["macad", "copo"], fig3_episodes=1, fig3_values=[0.0, 1.0],
+                  figs45_variants={"full": "checkpoints/recog-{scenario}-full/best.pt"}, figs45_agents=[4],
+                  figs45_episodes=1, paper={"bottleneck": {"MACAD": [76.1, 24.1, 75.1]}}).validate()
+    out = tmp_path / "out"
+    with LocalPool(2) as pool:
+        assert reproduce(suite, Commands(main, train_config_of), pool, out, train=True, resamples=100) == 0
+    runs = out / "runs"
+    for name in ("bottleneck-macad-tiny-s0/voi/eval-none.csv", "bottleneck-copo-tiny-s0/voi/eval-none.csv",
+                 "bottleneck-truesvo-tiny-s0/voi/eval-true.csv", "bottleneck-truesvo-tiny-s0/voi/eval-noise.csv",
+                 "bottleneck-truesvo-tiny-s0/voi/eval-recog-recog-bottleneck-full.csv"):
+        assert (runs / name).exists(), name
+    for name in ("table1-bottleneck.md", "fig3-bottleneck.md", "fig3-bottleneck.png", "figs45-bottleneck.md",
+                 "figs45-bottleneck.png", "README.md", "figs45/recog-curves-bottleneck.csv"):
+        assert (out / name).exists(), name
+    table = (out / "table1-bottleneck.md").read_text()
+    for row in ("**MACAD**", "**CoPO**", "**TrueSVO**", "**Recog**", "**TrueSVO, neighbours noise**", "| MACAD | 76.1 |"):
+        assert row in table, row
+    # CoPO is evaluated with the coordination factor it learned, and Fig. 3 gives every agent the shared value.
+    learned = json.loads((runs / "bottleneck-copo-tiny-s0" / "best.json").read_text())["ego_input"]
+    assert read_metadata(runs / "bottleneck-copo-tiny-s0" / "voi" / "eval-none.csv")["ego_input"] == learned
+    assert read_metadata(out / "fig3" / "bottleneck-copo-tiny-s0" / "eval-svo1.csv")["ego_input"] == "lcf:1,0"
+    assert "ego_input" not in read_metadata(out / "fig3" / "bottleneck-macad-tiny-s0" / "eval-svo1.csv")
