@@ -29,7 +29,7 @@ WORKERS ?= 2
 RECOG_UPDATES ?= 150000
 RECOG_OUT ?= runs/recog-$(SCENARIO)
 
-.PHONY: calibrate help install test test-fast test-all networks check-networks rollout render bench train-bottleneck train-merge eval voi check-checkpoint seeds sweep-quick recog recog-bottleneck recog-merge clean
+.PHONY: reproduce calibrate help install test test-fast test-all networks check-networks rollout render bench train-bottleneck train-merge eval voi check-checkpoint seeds sweep-quick recog recog-bottleneck recog-merge clean
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-18s %s\n", $$1, $$2}'
@@ -104,6 +104,11 @@ calibrate: $(STAMP)  ## issue 19's calibration: MACAD at 40k decisions per spawn
 	for sc in bottleneck merge; do for layout in sparse $(CALIB_LAYOUTS); do \
 	  $(VENV)/bin/sumo-svo rollout --scenario $$sc --policy idm --episodes 200 --seed 50000 --set spawn=$$layout --quiet \
 	    --csv docs/results/calibration/idm-$$sc-$$layout.csv || exit 1; done; done
+
+QUICK ?=
+TRAIN ?=
+reproduce: $(STAMP)  ## the paper's suite (grids/reproduce.toml): Table I, Fig. 3, Figs. 4-5 from the committed checkpoints into out/reproduce/ (JOBS at a time; QUICK=1: a smoke run of a few minutes into out/reproduce-quick/; TRAIN=1: train every run first)
+	$(VENV)/bin/sumo-svo reproduce --jobs $(JOBS) $(if $(QUICK),--quick) $(if $(TRAIN),--train) $(ARGS)
 
 sweep-quick: $(STAMP)  ## `sumo-svo sweep --quick`: truesvo and macad on the bottleneck at tiny budgets, trained and evaluated in a few minutes (runs/*-quick-s0)
 	$(VENV)/bin/sumo-svo sweep --quick $(ARGS)
