@@ -46,6 +46,21 @@ QUICK_SET = ["sac.learning_starts=100", "sac.batch_size=64", "sac.buffer_size=20
 """`sumo-svo sweep --quick`: past the first updates within a few hundred decisions, short episodes."""
 
 
+def load_toml(path: str | Path, what: str) -> dict:
+    """The tables of a TOML file, or a ConfigError naming `what` and the file."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{what} {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{what} {path}: {exc}") from None
+
+
 @dataclass
 class Grid:
     methods: list[str] = field(default_factory=lambda: ["truesvo", "macad"])
@@ -70,18 +85,7 @@ class Grid:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Grid":
-        try:
-            import tomllib
-        except ModuleNotFoundError:  # Python 3.10
-            import tomli as tomllib
-        path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ConfigError(f"grid file {path} does not exist") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"grid file {path}: {exc}") from None
-        return cls.from_dict(data, f"grid file {path}")
+        return cls.from_dict(load_toml(path, "grid file"), f"grid file {path}")
 
     @classmethod
     def from_dict(cls, data: dict, where: str = "the grid") -> "Grid":

@@ -33,7 +33,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from ..pool import Pool, Task
-from .grid import QUICK_SET, Grid, Run, run_sources
+from .grid import QUICK_SET, Grid, Run, load_toml, run_sources
 from .sweep import Commands, _cli, _say, run_sweep
 
 LABELS = {"macad": "MACAD", "copo": "CoPO", "copo-fixed": "CoPO (fixed SVO)", "truesvo": "TrueSVO", "ownsvo": "ownsvo"}
@@ -60,17 +60,7 @@ class Suite:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Suite":
-        try:
-            import tomllib
-        except ModuleNotFoundError:  # Python 3.10
-            import tomli as tomllib
-        path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ConfigError(f"suite file {path} does not exist") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"suite file {path}: {exc}") from None
+        data = load_toml(path, "suite file")
         unknown = sorted(set(data) - {"table1", "fig3", "figs45", "paper"})
         if unknown:
             raise ConfigError(f"suite file {path}: unknown sections {unknown}; known: table1, fig3, figs45, paper")

@@ -159,18 +159,8 @@ class CoPO(SAC):
             p.grad = gr
         self.lcf_opt.step()
 
-        alpha_loss = -(self.log_alpha * (log_prob.detach() + self.target_entropy)).mean()
-        self.alpha_opt.zero_grad(set_to_none=True)
-        alpha_loss.backward()
-        self.alpha_opt.step()
-        if sac.alpha_min > 0:
-            with torch.no_grad():
-                self.log_alpha.clamp_(min=math.log(sac.alpha_min))
-
-        with torch.no_grad():
-            for src, dst in ((pol.critic, pol.critic_target), (self.heads, self.target_heads)):
-                for p, tp in zip(src.parameters(), dst.parameters()):
-                    tp.mul_(1.0 - sac.tau).add_(p, alpha=sac.tau)
+        self._update_temperature(log_prob)
+        self._follow_targets([(pol.critic, pol.critic_target), (self.heads, self.target_heads)])
         self.updates += 1
         return {
             "critic_loss": float(critic_loss.detach()),

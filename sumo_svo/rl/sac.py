@@ -79,19 +79,8 @@ class SAC:
         actor_loss = (alpha * log_prob - torch.min(pq1, pq2)).mean()
         self._step(self.actor_opt, actor_loss, pol.actor_parameters())
 
-        # Temperature: keep the policy's entropy near the target.
-        alpha_loss = -(self.log_alpha * (log_prob.detach() + self.target_entropy)).mean()
-        self.alpha_opt.zero_grad(set_to_none=True)
-        alpha_loss.backward()
-        self.alpha_opt.step()
-        if sac.alpha_min > 0:
-            with torch.no_grad():
-                self.log_alpha.clamp_(min=math.log(sac.alpha_min))
-
-        # Targets follow the critics slowly.
-        with torch.no_grad():
-            for p, tp in zip(pol.critic.parameters(), pol.critic_target.parameters()):
-                tp.mul_(1.0 - sac.tau).add_(p, alpha=sac.tau)
+        self._update_temperature(log_prob)
+        self._follow_targets([(pol.critic, pol.critic_target)])
         self.updates += 1
         return {
             "critic_loss": float(critic_loss.detach()),
@@ -100,6 +89,24 @@ class SAC:
             "q": float(q1.detach().mean()),
             "entropy": float(-log_prob.detach().mean()),
         }
+
+    def _update_temperature(self, log_prob: torch.Tensor) -> None:
+        """Keep the policy's entropy near the target (and the temperature above sac.alpha_min)."""
+        alpha_loss = -(self.log_alpha * (log_prob.detach() + self.target_entropy)).mean()
+        self.alpha_opt.zero_grad(set_to_none=True)
+        alpha_loss.backward()
+        self.alpha_opt.step()
+        if self.cfg.sac.alpha_min > 0:
+            with torch.no_grad():
+                self.log_alpha.clamp_(min=math.log(self.cfg.sac.alpha_min))
+
+    def _follow_targets(self, pairs) -> None:
+        """Polyak averaging: each target network of (network, target) pairs follows its network slowly."""
+        tau = self.cfg.sac.tau
+        with torch.no_grad():
+            for net, target in pairs:
+                for p, tp in zip(net.parameters(), target.parameters()):
+                    tp.mul_(1.0 - tau).add_(p, alpha=tau)
 
     # -------------------------------------------------------------- seam
     def acting_policy(self) -> DecisionPolicy:
