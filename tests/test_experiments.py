@@ -66,6 +66,8 @@ def test_the_local_pool_runs_follow_ups_retries_a_failure_once_and_names_it(tmp_
     assert "to the log" in (tmp_path / "t.log").read_text()  # the task's own output (fd level) goes to its log
     import signal
 
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:  # a background job (`make test &`): workers ignore SIGINT too
+        pytest.skip("SIGINT is ignored in this process (run in the background), so no task can be stopped by it")
     with LocalPool(1) as pool:  # SIGINT in a task: stopped (resumable), not retried
         [stopped] = pool.run([Task("stop", signal.raise_signal, (signal.SIGINT,))])
     assert (stopped.status, stopped.attempts) == ("stopped", 1)
