@@ -1,4 +1,4 @@
-"""`sumo-svo` command line: netgen, rollout, render, train, eval, voi, collect, train-recog, table, plot, sweep."""
+"""`sumo-svo` command line: netgen, rollout, render, train, eval, shared-svo, voi, collect, train-recog, recog-curves, table, plot, sweep, reproduce."""
 from __future__ import annotations
 
 import argparse
@@ -476,7 +476,7 @@ def add_analysis_parsers(sub) -> None:
     p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples")
     p = kind("recog", "recognition runs from their best.json and train.csv")
     p.add_argument("folders", nargs="+", metavar="RECOG_RUN")
-    p = kind("recog-curves", "recognition error per variant and agent count, from scripts/recog_curves.py CSVs")
+    p = kind("recog-curves", "recognition error per variant and agent count, from `sumo-svo recog-curves` CSVs")
     p.add_argument("csv", nargs="+")
 
     plot = sub.add_parser("plot", help="a figure of docs/RESULTS.md from CSVs (runs nothing)")
@@ -492,7 +492,7 @@ def add_analysis_parsers(sub) -> None:
     p.add_argument("--out", required=True, help="image file (.png, .pdf, ...)")
     p.set_defaults(func=cmd_plot)
     p = kinds.add_parser("recog-curves", help="recognition error against agents and against the decision step")
-    p.add_argument("csv", help="a CSV written by scripts/recog_curves.py")
+    p.add_argument("csv", help="a CSV written by `sumo-svo recog-curves`")
     p.add_argument("--out", required=True, help="image file (.png, .pdf, ...)")
     p.set_defaults(func=cmd_plot)
 
