@@ -618,10 +618,14 @@ class CoPOConfig:
 
     lcf_lr: float = 1e-4
     """Adam learning rate of the LCF distribution's parameters (the original's)."""
+    lcf_update_every: int = 100
+    """SAC updates per LCF step, whose meta-gradients it averages. The original steps the LCF once per PPO
+    iteration (hundreds in a run); one step per update would be 10^5 Adam steps of about lr each, enough to
+    drive mu to a bound on a weak but consistent signal."""
     lcf_init_mu: float = 0.0
-    """Initial mean of the LCF distribution, in [0, 1) (mu = tanh(p0); the original starts at 0)."""
+    """Initial mean of the LCF distribution, in (-1, 1) (mu = tanh(p0); the original starts at 0, selfish)."""
     lcf_init_sigma: float = 0.1
-    """Initial standard deviation (sigma = exp(clip(p1, -20, 2)); the original's 0.1)."""
+    """Initial standard deviation, in [0.001, 1] (sigma = exp(clip(p1, -7, 0)); the original's 0.1)."""
 
 
 @dataclass
@@ -674,9 +678,10 @@ class TrainConfig:
         if self.sac.batch_size < 1 or self.sac.buffer_size < self.sac.batch_size:
             raise ConfigError("sac.buffer_size must be >= sac.batch_size >= 1")
         c = self.copo
-        if not (c.lcf_lr > 0 and 0.0 <= c.lcf_init_mu < 1.0 and c.lcf_init_sigma > 0):
-            raise ConfigError(f"copo: need lcf_lr > 0 (got {c.lcf_lr}), lcf_init_mu in [0, 1) (got {c.lcf_init_mu}) "
-                              f"and lcf_init_sigma > 0 (got {c.lcf_init_sigma})")
+        if not (c.lcf_lr > 0 and c.lcf_update_every >= 1 and -1.0 < c.lcf_init_mu < 1.0 and 1e-3 <= c.lcf_init_sigma <= 1.0):
+            raise ConfigError(f"copo: need lcf_lr > 0 (got {c.lcf_lr}), lcf_update_every >= 1 (got {c.lcf_update_every}), "
+                              f"lcf_init_mu in (-1, 1) (got {c.lcf_init_mu}) and lcf_init_sigma in [0.001, 1] "
+                              f"(got {c.lcf_init_sigma})")
         if not 0.0 <= self.best_min_speed <= 100.0:
             raise ConfigError(f"best_min_speed={self.best_min_speed}: a mean speed in % of max_speed, in [0, 100]")
         if self.total_steps < 1:

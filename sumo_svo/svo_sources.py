@@ -14,7 +14,7 @@ Sources, by their command-line spelling (`sumo-svo eval --neighbour-svo SPEC`):
 - `recog:PATH`  estimates of a recognition network (stage 2), registered by `sumo_svo.recognition`.
 
 The ego's slot can instead hold a per-agent value an *ego input* gives (`parse_ego`): CoPO's local coordination
-factor, `lcf:MU,SIGMA` = phi_i ~ N(MU, SIGMA) clipped to [0, 1], drawn per agent at the episode start from a
+factor, `lcf:MU,SIGMA` = phi_i ~ N(MU, SIGMA) clipped to [-1, 1] (the original's range), drawn per agent at the episode start from a
 generator seeded by the episode seed (known = 1). A CoPO checkpoint records its learned spec; the policy
 then sees that value in place of its own SVO, and the episode's SVOs never.
 
@@ -176,7 +176,7 @@ def parse_source(spec: str) -> SVOSource:
 
 
 class LCFInput:
-    """The ego input `lcf:MU,SIGMA`: each agent's coordination factor phi_i = clip(MU + SIGMA eps_i, 0, 1),
+    """The ego input `lcf:MU,SIGMA`: each agent's coordination factor phi_i = clip(MU + SIGMA eps_i, -1, 1),
     eps_i ~ N(0, 1) drawn once per episode (at the first decision after `reset(seed)`) for every agent."""
 
     def __init__(self, mu: float, sigma: float):
@@ -192,7 +192,7 @@ class LCFInput:
     def values(self, n: int) -> np.ndarray:
         """(n,) this episode's phi of agents 0..n-1."""
         if self._values is None or len(self._values) != n:
-            self._values = np.clip(self.mu + self.sigma * self._rng.standard_normal(n), 0.0, 1.0)
+            self._values = np.clip(self.mu + self.sigma * self._rng.standard_normal(n), -1.0, 1.0)
         return self._values
 
 

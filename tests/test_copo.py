@@ -70,11 +70,15 @@ def test_the_actor_gradient_of_the_meta_step_is_the_plain_gradient():
     assert float(grads[0]) == pytest.approx(math.cos(w) * 2 * 1.3 + math.sin(w) * 2 * (0.3 - 1), rel=1e-5)
 
 
-def test_the_lcf_starts_as_the_original_and_clips_to_the_svo_range():
-    lcf = LCF()  # mu = tanh(0) = 0, sigma = 0.1
+def test_the_lcf_starts_as_the_original_inside_its_range():
+    lcf = LCF()  # mu = tanh(0) = 0 (selfish), sigma = 0.1, phi in [-1, 1] as the original's
     assert float(lcf.mu.detach()) == 0.0 and float(lcf.sigma.detach()) == pytest.approx(0.1)
-    phi = lcf.phi(torch.tensor([-3.0, 0.0, 2.0, 50.0]))
-    assert phi.tolist() == pytest.approx([0.0, 0.0, 0.2, 1.0])
+    phi = lcf.phi(torch.tensor([-3.0, 0.0, 2.0, 50.0, -50.0]))
+    assert phi.tolist() == pytest.approx([-0.3, 0.0, 0.2, 1.0, -1.0])
+    # At the start every draw carries a gradient (none sits on a clip edge): the dead zone of a [0, 1] range
+    # at mu = 0, where half the draws are clipped to 0, does not exist.
+    phi[:3].sum().backward()
+    assert float(lcf.p0.grad) != 0.0 and float(lcf.p1.grad) != 0.0
 
 
 def test_team_terms_on_a_hand_computed_three_agent_step():
@@ -107,7 +111,7 @@ def test_the_ego_input_draws_per_episode_and_fills_the_ego_slot():
     a = ego.values(5).copy()
     assert ego.values(5) is ego._values  # one draw per episode
     ego.reset(7)
-    assert np.array_equal(ego.values(5), a) and ((a >= 0) & (a <= 1)).all()
+    assert np.array_equal(ego.values(5), a) and ((a >= -1) & (a <= 1)).all()
     ego.reset(8)
     assert not np.array_equal(ego.values(5), a)
     assert parse_ego(None) is None
@@ -137,7 +141,9 @@ def test_copo_trains_records_its_lcf_and_resumes_exactly(tmp_path):
     from sumo_svo.rl.trainer import Trainer
 
     def cfg(steps):
-        return tiny("copo", steps)
+        c = tiny("copo", steps)
+        c.copo.lcf_update_every = 5  # several LCF steps within the tiny budget
+        return c
 
     straight = Trainer(cfg(90), tmp_path / "straight", progress=False)
     summary = straight.run()
@@ -149,8 +155,11 @@ def test_copo_trains_records_its_lcf_and_resumes_exactly(tmp_path):
     spec = parse_ego(manifest["ego_input"])
     assert spec.sigma > 0 and spec.mu == pytest.approx(float(straight.learner.lcf.mu.detach()), abs=1e-5)
 
-    # Interrupted at 60 decisions (a checkpoint every 30), resumed to 90: the same networks and LCF.
-    Trainer(cfg(60), tmp_path / "split", progress=False).run()
+    # Interrupted at 50 decisions (in the middle of an episode of 20), resumed to 90: the same networks and
+    # LCF (the resumed episode keeps the coordination factors it started with, though the LCF moved since).
+    Trainer(cfg(50), tmp_path / "split", progress=False).run()
+    state, _ = ckpt.load(ckpt.latest(tmp_path / "split"))
+    assert len(state["episode_actions"]) and len(state["episode_ego"]) == 4  # it stopped mid-episode
     Trainer(cfg(90), tmp_path / "split", resume=True, force=True, progress=False).run()
     a, _ = ckpt.load(tmp_path / "straight" / "final.pt")
     b, _ = ckpt.load(tmp_path / "split" / "final.pt")

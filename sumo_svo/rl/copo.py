@@ -1,17 +1,21 @@
 """CoPO (Peng et al., NeurIPS 2021) off-policy, on this project's SAC: the derivation is docs/copo.md.
 
-Every agent carries a local coordination factor (LCF) phi_i = clip(mu + sigma eps_i, 0, 1), eps_i ~ N(0, 1)
+Every agent carries a local coordination factor (LCF) phi_i = clip(mu + sigma eps_i, -1, 1), eps_i ~ N(0, 1)
 drawn per agent and episode (the learner's per-transition field "lcf_eps"), with learnable mu = tanh(p0)
-and sigma = exp(clip(p1, -20, 2)). The agent sees its phi in its own SVO slot ([phi, 1]) and nobody's SVO.
+and sigma = exp(clip(p1, -7, 0)): the original's range, angle pi/2 phi in [-90, 90] degrees (phi < 0:
+competitive), so that its start mu = 0 (selfish) lies inside the range and not on a clip edge where half
+the draws carry no gradient. The agent sees its phi in its own SVO slot ([phi, 1]) and nobody's SVO.
 
 - Critics on the shared encoder: twin Q^ego on the own reward r_i (SAC's soft target), Q^N on the neighbour
   mean r^N_i and Q^G on the global mean r^G (the replay memory's "neighbour_mean" and "global_mean" terms).
 - Local coordination, the actor: alpha log pi - [cos(pi/2 phi) Q^ego + sin(pi/2 phi) k Q^N], k =
-  std(Q^ego) / std(Q^N) over the batch (detached): the two objectives at one scale, that of Q^ego, so that
-  phi = 0 is SAC on the own reward exactly.
+  std(Q^ego) / std(Q^N) over the batch (detached, clamped to [0.1, 10]): the two objectives at one scale,
+  that of Q^ego, so that at phi = 0 the actor loss is SAC's on the own reward.
 - Global coordination, the LCF: first-order meta-gradient through the actor step. With g = grad_theta
   E[Q^G(s, pi_theta(s))] and the actor gradient G(phi) = grad_theta L_pi(theta; phi), one step theta - eta G
-  changes E[Q^G] by -eta g . G(phi), so (p0, p1) descend L_lcf = g . G(phi(p0, p1)) (Adam, copo.lcf_lr).
+  changes E[Q^G] by -eta g . G(phi), so (p0, p1) descend L_lcf = g . G(phi(p0, p1)) (Adam, copo.lcf_lr),
+  their gradient averaged over `copo.lcf_update_every` updates per LCF step (Adam moves a parameter about lr
+  per step whatever the gradient's size, so the number of steps bounds how far mu can go).
   phi enters G through the coordination weights (the actor's input holds it detached), as in the original,
   where the LCF enters the PPO objective through the advantage mixing.
 """
@@ -28,11 +32,15 @@ from ..config import TrainConfig
 from ..nn.decision import DecisionPolicy, QHead
 from .sac import SAC
 
-SIGMA_CLIP = (-20.0, 2.0)
+SIGMA_CLIP = (-7.0, 0.0)
+"""Bounds of p1: sigma in [~1e-3, 1] (the original's (-20, 2) allows sigma up to 7.4, wider than the range)."""
+Q_SCALE = (0.1, 10.0)
+"""Bounds of k = std(Q^ego) / std(Q^N), so that a near-constant Q^N (early training, lone agents) is not
+amplified into noise."""
 
 
 class LCF(nn.Module):
-    """The LCF distribution N(mu, sigma), mu = tanh(p0), sigma = exp(clip(p1)); phi clipped to [0, 1]."""
+    """The LCF distribution N(mu, sigma), mu = tanh(p0), sigma = exp(clip(p1)); phi clipped to [-1, 1]."""
 
     def __init__(self, mu: float = 0.0, sigma: float = 0.1):
         super().__init__()
@@ -49,7 +57,7 @@ class LCF(nn.Module):
 
     def phi(self, eps: torch.Tensor) -> torch.Tensor:
         """The LCF of standard-normal draws `eps`, differentiable in (p0, p1) where not clipped."""
-        return torch.clamp(self.mu + self.sigma * eps, 0.0, 1.0)
+        return torch.clamp(self.mu + self.sigma * eps, -1.0, 1.0)
 
 
 def coordination_weights(phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -92,6 +100,8 @@ class CoPO(SAC):
         self.critic_opt = torch.optim.Adam(self.critic_params, lr=cfg.sac.lr)
         self.lcf = LCF(cfg.copo.lcf_init_mu, cfg.copo.lcf_init_sigma).to(device)
         self.lcf_opt = torch.optim.Adam(self.lcf.parameters(), lr=cfg.copo.lcf_lr)
+        self._lcf_grads = [torch.zeros_like(p) for p in self.lcf.parameters()]  # summed since the last LCF step
+        self._lcf_count = 0
 
     # -------------------------------------------------------------- the LCF at acting time
     def episode_extras(self, env, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -142,7 +152,7 @@ class CoPO(SAC):
         pq1, pq2 = pol.critic(action=pi_action, feats=detached)
         q_ego = torch.min(pq1, pq2)
         q_n = self.heads["qn"](detached[0], pi_action)
-        scale = (q_ego.detach().std() / (q_n.detach().std() + 1e-6)).clamp(max=1e3)
+        scale = (q_ego.detach().std(unbiased=False) / (q_n.detach().std(unbiased=False) + 1e-6)).clamp(*Q_SCALE)
         w_ego, w_n = coordination_weights(phi)
         actor_loss = (alpha * log_prob - (w_ego * q_ego + w_n * scale * q_n)).mean()
         global_objective = self.heads["qg"](detached[0], pi_action).mean()
@@ -154,10 +164,17 @@ class CoPO(SAC):
         if sac.grad_clip > 0:
             torch.nn.utils.clip_grad_norm_(params, sac.grad_clip)
         self.actor_opt.step()
-        self.lcf_opt.zero_grad(set_to_none=True)
-        for p, gr in zip(self.lcf.parameters(), lcf_grads):
-            p.grad = gr
-        self.lcf_opt.step()
+        for acc, gr in zip(self._lcf_grads, lcf_grads):
+            acc.add_(gr)
+        self._lcf_count += 1
+        if self._lcf_count >= self.cfg.copo.lcf_update_every:
+            self.lcf_opt.zero_grad(set_to_none=True)
+            for p, acc in zip(self.lcf.parameters(), self._lcf_grads):
+                p.grad = acc / self._lcf_count
+            self.lcf_opt.step()
+            for acc in self._lcf_grads:
+                acc.zero_()
+            self._lcf_count = 0
 
         self._update_temperature(log_prob)
         self._follow_targets([(pol.critic, pol.critic_target), (self.heads, self.target_heads)])
@@ -176,7 +193,8 @@ class CoPO(SAC):
     # -------------------------------------------------------------- state
     def state_dict(self) -> dict:
         return super().state_dict() | {"heads": self.heads.state_dict(), "target_heads": self.target_heads.state_dict(),
-                                       "lcf": self.lcf.state_dict(), "lcf_opt": self.lcf_opt.state_dict()}
+                                       "lcf": self.lcf.state_dict(), "lcf_opt": self.lcf_opt.state_dict(),
+                                       "lcf_grads": [g.clone() for g in self._lcf_grads], "lcf_count": self._lcf_count}
 
     def load_state_dict(self, state: dict, policy_only: bool = False) -> None:
         super().load_state_dict(state, policy_only)
@@ -185,3 +203,7 @@ class CoPO(SAC):
         self.lcf.load_state_dict(state["lcf"])
         if not policy_only:
             self.lcf_opt.load_state_dict(state["lcf_opt"])
+            with torch.no_grad():
+                for acc, saved in zip(self._lcf_grads, state["lcf_grads"]):
+                    acc.copy_(saved)
+            self._lcf_count = int(state["lcf_count"])

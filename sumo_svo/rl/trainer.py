@@ -72,6 +72,7 @@ class Trainer:
         self.buffer = ReplayBuffer(cfg.sac.buffer_size, cfg.env.observation, self.method, self.learner.transition_fields)
         self._extras: dict[str, np.ndarray] = {}
         self._ego: np.ndarray | None = None
+        self._replay_ego: np.ndarray | None = None
         self.rng = np.random.default_rng(cfg.seed)
         self.step = 0
         self.episode = 0
@@ -144,6 +145,8 @@ class Trainer:
             actions = state.get("episode_actions")
             if actions is not None and len(actions):
                 self._replay = (actions.numpy(), state["episode_rows"].numpy().astype(np.int64))
+                ego = state.get("episode_ego")
+                self._replay_ego = ego.numpy() if ego is not None and len(ego) else None
         else:
             print("[sumo-svo] warning: no replay memory saved with this checkpoint; it refills from scratch", file=sys.stderr)
         print(f"[sumo-svo] resumed {path.name}: step {self.step}, episode {self.episode}, {len(self.buffer)} transitions", file=sys.stderr)
@@ -192,6 +195,8 @@ class Trainer:
             # rows of its agents' latest observations, to continue it exactly on resume.
             "episode_actions": torch.as_tensor(self._pending_actions()),
             "episode_rows": torch.as_tensor(self._rows if not self.env.done else np.zeros(0, dtype=np.int64)),
+            # Its ego inputs as fixed at its start (CoPO's LCF moves with every update since).
+            "episode_ego": torch.as_tensor(self._ego if (self._ego is not None and not self.env.done) else np.zeros(0)),
         }
         path = ckpt.save(self.out / name, state, self._manifest_meta() | {"replay_memory": note})
         ckpt.load(path)  # verify before pointing `latest` at it
@@ -340,6 +345,8 @@ class Trainer:
         fields = self.learner.transition_fields
         self._extras = self.learner.episode_extras(env, np.random.default_rng([self.cfg.seed, self.episode, EXTRAS_STREAM])) if fields else {}
         self._ego = ego_values(self.learner, self._extras)
+        if self._replay_ego is not None:  # the resumed episode goes on with the values it started with
+            self._ego, self._replay_ego = self._replay_ego, None
         return obs
 
     def _decide_and_learn(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
