@@ -15,6 +15,7 @@ from .conflicts import PassTracker, scenario_conflicts
 from .env import SVOEnv
 from .config import ConfigError
 from .metrics import AGENT_COLUMNS, EPISODE_COLUMNS, STEP_COLUMNS, CsvLog, run_metadata
+from .svo_sources import LCFInput
 
 RATE_KEYS = ("success", "arrived", "crash", "collision", "offroad", "offroute", "wrong_lane", "removed_by_sumo")
 
@@ -166,13 +167,11 @@ def evaluate_checkpoint(env: SVOEnv, checkpoint: str, runs: list[CheckpointRun],
     (their metadata: the checkpoint, its SHA-256 as verified on load, and `metadata`). Returns each
     run's rows."""
     out = []
-    from .svo_sources import parse_ego
-
     loaded, meta = checkpoint_policy(env, checkpoint, device=device)
     for run in runs:
         policy = loaded.with_source(run.source)
         if run.shared_ego is not None and policy.ego is not None:
-            policy = policy.with_ego(parse_ego(f"lcf:{run.shared_ego:g},0"))
+            policy = policy.with_ego(LCFInput(run.shared_ego, 0.0))
         ego = {"ego_input": policy.ego.spec} if policy.ego is not None else {}  # CoPO's LCF distribution, as used
         out.append(rollout(env, policy, policy.name, episodes, seed, run.csv, run.agents_csv, progress=progress,
                            metadata=meta | ego | (metadata or {}), steps_csv_path=run.steps_csv, first_episode=first_episode))

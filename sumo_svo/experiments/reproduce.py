@@ -25,6 +25,7 @@ SVOs, 2 recognition episodes; with `train`, 300-decision trainings).
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 from collections.abc import Callable
@@ -88,14 +89,13 @@ class Suite:
     def quick(self, train: bool) -> "Suite":
         """The smoke version: the first scenario and seed, tiny evaluations (and trainings)."""
         g = self.table1
-        grid = Grid(methods=list(g.methods), scenarios=g.scenarios[:1], seeds=g.seeds[:1], recipes=dict(g.recipes),
-                    steps=g.steps, svo=g.svo, episodes=4, eval_seed=g.eval_seed, reference=g.reference, agents=g.agents,
-                    sources=dict(g.sources), train=g.train)
+        grid = dataclasses.replace(g, scenarios=g.scenarios[:1], seeds=g.seeds[:1], episodes=4, recipes=dict(g.recipes),
+                                   sources=dict(g.sources))
         if train:
-            grid.recipes = {"quick": [*sets, *QUICK_SET] for sets in list(g.recipes.values())[:1]}
+            grid.recipes = {"quick": [*next(iter(g.recipes.values())), *QUICK_SET]}
             grid.steps = 300
-        return Suite(grid, self.fig3_methods, grid.seeds[0], 2, [0.0, 0.5, 1.0], self.figs45_method, grid.seeds[0],
-                     dict(self.figs45_variants), [8, 20], 2, self.figs45_episode_seed, self.paper)
+        return dataclasses.replace(self, table1=grid, fig3_seed=grid.seeds[0], fig3_episodes=2, fig3_values=[0.0, 0.5, 1.0],
+                                   figs45_seed=grid.seeds[0], figs45_agents=[8, 20], figs45_episodes=2)
 
 
 def _run(suite: Suite, scenario: str, method: str, seed: int) -> Run:
@@ -158,8 +158,12 @@ def table1_groups(suite: Suite, scenario: str, runs: Path) -> tuple[dict[str, li
         label = LABELS.get(method, method)
         run0 = _run(suite, scenario, method, suite.table1.seeds[0])
         for k, source in enumerate(run_sources(run0)):
-            row = label if k == 0 else ("Recog" if source.startswith("recog") and method == "truesvo"
-                                       else f"{label}, neighbours {source if not source.startswith('recog') else slug(source)}")
+            if k == 0:  # the method's own evaluation
+                row = label
+            elif source.startswith("recog"):
+                row = "Recog" if method == "truesvo" else f"{label}, neighbours {slug(source)}"
+            else:
+                row = f"{label}, neighbours {source}"
             csvs = [runs / _run(suite, scenario, method, s).name / "voi" / f"eval-{slug(source)}.csv" for s in suite.table1.seeds]
             if all(p.exists() for p in csvs):
                 groups[row] = [str(p) for p in csvs]

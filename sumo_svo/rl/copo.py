@@ -132,11 +132,8 @@ class CoPO(SAC):
         not_done = sac.gamma * (1.0 - terminal)
 
         with torch.no_grad():
-            target_feats = pol.critic_target.features(next_obs)
-            next_feat = pol.actor_encoder(next_obs) if pol.actor_encoder is not None else target_feats[0]
-            next_action, next_log_prob = pol.actor(next_feat)
-            tq1, tq2 = pol.critic_target(action=next_action, feats=target_feats)
-            y_ego = terms["own"] + not_done * (torch.min(tq1, tq2) - alpha * next_log_prob)
+            target_feats, next_action, soft_value = self._next_state(next_obs, alpha)
+            y_ego = terms["own"] + not_done * soft_value
             y_n = terms["neighbour_mean"] + not_done * self.target_heads["qn"](target_feats[0], next_action)
             y_g = terms["global_mean"] + not_done * self.target_heads["qg"](target_feats[0], next_action)
 

@@ -60,11 +60,8 @@ class SAC:
 
         # Critic target: r + gamma (1 - terminal) (min Q'(s', a') - alpha log pi(a' | s')), a' ~ pi(s').
         with torch.no_grad():
-            target_feats = pol.critic_target.features(next_obs)
-            next_feat = pol.actor_encoder(next_obs) if pol.actor_encoder is not None else target_feats[0]
-            next_action, next_log_prob = pol.actor(next_feat)
-            tq1, tq2 = pol.critic_target(action=next_action, feats=target_feats)
-            target = reward + sac.gamma * (1.0 - terminal) * (torch.min(tq1, tq2) - alpha * next_log_prob)
+            _, _, soft_value = self._next_state(next_obs, alpha)
+            target = reward + sac.gamma * (1.0 - terminal) * soft_value
 
         # Critic: regress both Q heads on the target.
         feats = pol.critic.features(obs)
@@ -89,6 +86,16 @@ class SAC:
             "q": float(q1.detach().mean()),
             "entropy": float(-log_prob.detach().mean()),
         }
+
+    def _next_state(self, next_obs: dict[str, torch.Tensor], alpha: torch.Tensor):
+        """(the target critic's features of s', a' ~ pi(s'), the soft value min Q'(s', a') - alpha log pi(a'|s'))
+        for the critic targets; call under torch.no_grad()."""
+        pol = self.policy
+        target_feats = pol.critic_target.features(next_obs)
+        next_feat = pol.actor_encoder(next_obs) if pol.actor_encoder is not None else target_feats[0]
+        next_action, next_log_prob = pol.actor(next_feat)
+        tq1, tq2 = pol.critic_target(action=next_action, feats=target_feats)
+        return target_feats, next_action, torch.min(tq1, tq2) - alpha * next_log_prob
 
     def _update_temperature(self, log_prob: torch.Tensor) -> None:
         """Keep the policy's entropy near the target (and the temperature above sac.alpha_min)."""
