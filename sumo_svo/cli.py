@@ -412,6 +412,13 @@ def cmd_plot(args: argparse.Namespace) -> int:
         from .analysis.shared_svo import plot_shared_svo
 
         plot_shared_svo(args.folders, args.out, args.reference)
+    elif args.kind == "layouts":
+        from .config import EnvConfig
+        from .render import write_layouts
+        from .scenario import load_scenario
+
+        cfg = EnvConfig(scenario=args.scenario)
+        write_layouts(load_scenario(cfg.scenario), cfg.vehicle, args.out, args.layouts)
     else:  # recog-curves
         from .analysis.recognition import plot_curves, read_curves
 
@@ -489,6 +496,11 @@ def add_analysis_parsers(sub) -> None:
     p = kinds.add_parser("shared-svo", help="Fig. 3: success and speed against a shared SVO, one line per folder")
     p.add_argument("folders", nargs="+", metavar="LABEL=FOLDER")
     p.add_argument("--reference", help="the label drawn dashed (MACAD in the paper)")
+    p.add_argument("--out", required=True, help="image file (.png, .pdf, ...)")
+    p.set_defaults(func=cmd_plot)
+    p = kinds.add_parser("layouts", help="a scenario's spawn layouts: every slot as a vehicle box on the map, one panel per layout")
+    p.add_argument("--scenario", default="bottleneck", help="built-in name (bottleneck, merge) or a scenario folder")
+    p.add_argument("--layouts", nargs="+", metavar="NAME", help="the layouts to draw (default: all, the default one first)")
     p.add_argument("--out", required=True, help="image file (.png, .pdf, ...)")
     p.set_defaults(func=cmd_plot)
     p = kinds.add_parser("recog-curves", help="recognition error against agents and against the decision step")

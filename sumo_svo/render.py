@@ -128,3 +128,39 @@ def write_episode(rec: dict, scenario, vehicle, decision_dt: float, out: str | P
         fig.savefig(out, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return out
+
+
+def write_layouts(scenario, vehicle, out: str | Path, layouts: list[str] | None = None) -> Path:
+    """One panel per spawn layout of `scenario` (all of them by default, the default layout first): every
+    slot drawn as a vehicle box on the map, titled with the layout's name and slot count, the scenario's
+    default marked; panels stacked for a wide map, side by side for a tall one. README's pictures."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon
+
+    names = layouts or sorted(scenario.layouts, key=lambda n: (n != scenario.default_layout, n))
+    slots = {name: scenario.spawn_slots(name) for name in names}  # an unknown name fails before any drawing
+    xmin, ymin, xmax, ymax = scenario.bounds
+    wide = (xmax - xmin) > 2 * (ymax - ymin)
+    fig, axes = (plt.subplots(len(names), 1, figsize=(11, 1.9 * len(names))) if wide
+                 else plt.subplots(1, len(names), figsize=(4.2 * len(names), 4.4)))
+    for ax, name in zip(np.atleast_1d(axes), names):
+        draw_map(ax, scenario)
+        for box in geometry.box_corners(slots[name].xy, slots[name].heading, vehicle.length, vehicle.width):
+            ax.add_patch(Polygon(box, closed=True, facecolor="tab:blue", edgecolor="black", lw=0.4, zorder=3))
+        tag = " (default)" if name == scenario.default_layout else ""
+        ax.set_title(f"{scenario.name}: layout '{name}'{tag}, {slots[name].capacity} slots", fontsize=9)
+        ax.set_aspect("equal")
+        ax.set_xlim(xmin - 2, xmax + 2)
+        ax.set_ylim(ymin - 2, ymax + 2)
+        ax.axis("off")
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.stem + ".partial" + out.suffix)  # written whole, then renamed
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(out)
+    return out

@@ -133,3 +133,17 @@ def test_a_checkpoint_is_evaluated_at_its_training_density(tmp_path):
     assert meta == {"trained_spawn": {"spawn": "sparse", "spawn_length": 32.0, "spawn_spacing": None}}
     told = argparse.Namespace(checkpoint=str(ckpt), scenario=None, set=["env.spawn_spacing=9"])
     assert _default_spawn(told, "bottleneck") == {} and told.set == ["env.spawn_spacing=9"]  # the user's choice stands
+
+
+def test_the_layout_picture_draws_one_panel_per_layout_and_refuses_an_unknown_one(tmp_path, capsys):
+    import matplotlib.image as mpimg
+
+    from sumo_svo.cli import main
+
+    assert main(["plot", "layouts", "--scenario", "merge", "--out", str(tmp_path / "all.png")]) == 0
+    assert main(["plot", "layouts", "--scenario", "merge", "--layouts", "paper", "--out", str(tmp_path / "one.png")]) == 0
+    every, one = mpimg.imread(tmp_path / "all.png"), mpimg.imread(tmp_path / "one.png")
+    assert every.shape[0] == one.shape[0] and every.shape[1] == pytest.approx(3 * one.shape[1], rel=0.02)  # side by side
+    assert not list(tmp_path.glob("*.partial*"))
+    assert main(["plot", "layouts", "--scenario", "merge", "--layouts", "nosuch", "--out", str(tmp_path / "x.png")]) != 0
+    assert "nosuch" in capsys.readouterr().err and not (tmp_path / "x.png").exists()
