@@ -22,6 +22,13 @@ from .errors import ConfigError  # noqa: F401 (re-exported: `from sumo_svo.confi
 class VehicleConfig:
     """Body, kinematic bicycle and PID settings of a learned agent (units in brackets)."""
 
+    control: str = "pid"
+    """How an action drives the bicycle model. "pid" (the paper's text, P:226): action speed in [-1, 1] ->
+    a target speed in [0, max_speed], steer -> a target steering angle, both tracked by the PIDs below.
+    "direct" (the authors' code, Universe `vehicle_neural.py`): speed -> an acceleration speed * max_accel
+    and steer -> the steering angle steer * max_steer, applied at once with no PID, the speed clipped to
+    [0, max_speed] (docs/paper-differences.md)."""
+
     length: float = 4.2
     """Body length [m] (the authors' vehicles are 4.2 m x 2.0 m)."""
     width: float = 2.0
@@ -29,11 +36,11 @@ class VehicleConfig:
     wheelbase: float = 2.6
     """Distance between the axles [m]; the centre of gravity sits midway."""
     max_speed: float = 6.0
-    """Target speed for action speed=+1 [m/s]; action -1 maps to 0 m/s."""
+    """Target speed for action speed=+1 [m/s]; action -1 maps to 0 m/s ("direct": the speed limit)."""
     max_steer: float = math.pi / 4
     """Steering angle for action steer=+-1 [rad]."""
     max_accel: float = 5.0
-    """Acceleration limit of the speed controller, both signs [m/s^2]."""
+    """Acceleration limit of the speed controller, both signs [m/s^2] ("direct": the acceleration of action speed=+1)."""
     max_steer_rate: float = math.pi
     """Physical steering rate limit [rad/s]."""
     speed_kp: float = 3.0
@@ -51,6 +58,9 @@ class VehicleConfig:
     steer_kd: float = 0.0
     """Steering PID derivative gain [-]."""
 
+
+CONTROL_MODES = ("pid", "direct")
+"""VehicleConfig.control: the action mappings (see there)."""
 
 DEFAULT_NEIGHBOUR_DISTANCE = 50.0
 """d [m] for scenarios whose scenario.toml does not set one (issue 2: d = 50 m by default)."""
@@ -204,6 +214,9 @@ class EnvConfig:
             raise ConfigError(f"decision_dt={self.decision_dt}: SUMO counts whole milliseconds")
         if self.horizon < 1:
             raise ConfigError(f"horizon={self.horizon}: need at least one decision")
+        if self.vehicle.control not in CONTROL_MODES:
+            raise ConfigError(f"vehicle.control={self.vehicle.control!r}: use one of {list(CONTROL_MODES)} "
+                              "('pid': target speed and steering angle under PID; 'direct': acceleration and steering angle)")
         if self.sumo_backend not in ("auto", "libsumo", "traci"):
             raise ConfigError(f"sumo_backend={self.sumo_backend!r}: use 'auto', 'libsumo' or 'traci'")
         if self.collision_action != "warn":

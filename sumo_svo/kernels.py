@@ -71,6 +71,25 @@ def pid_bicycle(x, y, th, v, steer, s_int, s_prev, w_int, w_prev, target_speed, 
         s_int[i], s_prev[i], w_int[i], w_prev[i] = si, sp, wi, wp
 
 
+@njit(cache=True)
+def direct_bicycle(x, y, th, v, steer, accel, steer_cmd, dt, substeps, lr, half_ratio, max_speed):
+    """`substeps` control steps of the kinematic bicycle driven directly by an acceleration and a steering
+    angle (control "direct", the authors' mapping: no PID, no steering-rate limit), in place on the (n,)
+    state arrays; the speed stays in [0, max_speed]. The same semi-implicit Euler step as `pid_bicycle`."""
+    for i in range(x.shape[0]):
+        xi, yi, ti, vi = x[i], y[i], th[i], v[i]
+        st = steer_cmd[i]
+        beta = math.atan(half_ratio * math.tan(st))
+        for _ in range(substeps):
+            vi = min(max(vi + accel[i] * dt, 0.0), max_speed)
+            step = vi * dt
+            xi = xi + step * math.cos(ti + beta)
+            yi = yi + step * math.sin(ti + beta)
+            ti = ti + step / lr * math.sin(beta)
+        x[i], y[i], v[i], steer[i] = xi, yi, vi, st
+        th[i] = (ti + _PI) % _TWO_PI - _PI
+
+
 # ---------------------------------------------------------------------------------------- geometry
 @njit(cache=True, inline="always")
 def _segment(px, py, ax, ay, bx, by):

@@ -79,7 +79,7 @@ class IDMPolicy:
         interaction = np.where(np.isfinite(g), (s_star / np.maximum(g, 0.1)) ** 2, 0.0)
         a = self.accel * (1.0 - (v / self.desired_speed) ** 4 - interaction)
         speed = np.clip(v + a * env.cfg.decision_dt, 0.0, cfg.max_speed)
-        return targets_to_action(speed, steer, cfg)
+        return targets_to_action(speed, steer, cfg, current_speed=v, horizon=env.cfg.decision_dt)
 
 
 def make_policy(name: str, seed: int | None = None):

@@ -68,3 +68,44 @@ def test_inactive_agents_do_not_move_and_batches_are_independent():
     assert dyn.poses[1] == pytest.approx(start[1])
     assert dyn.poses[0] == pytest.approx(dyn.poses[2])
     assert dyn.poses[0, 0] > 0.5
+
+
+DIRECT = VehicleConfig(control="direct")
+
+
+def test_direct_control_maps_actions_to_acceleration_and_steering_as_the_authors_code():
+    accel, steer = action_to_targets(np.array([[-1.0, -1.0], [1.0, 1.0], [0.5, 0.0], [3.0, -7.0]]), DIRECT)
+    assert accel == pytest.approx([-5.0, 5.0, 2.5, 5.0])
+    assert steer == pytest.approx([-math.pi / 4, math.pi / 4, 0.0, -math.pi / 4])
+    # the inverse asks for the acceleration that reaches the speed within the horizon
+    back = targets_to_action(np.array([4.0, 0.0]), np.array([0.1, 0.0]), DIRECT, current_speed=np.array([3.0, 3.0]), horizon=0.25)
+    assert back == pytest.approx(np.array([[0.8, 0.1 / (math.pi / 4)], [-1.0, 0.0]]))
+    with pytest.raises(ValueError, match="current_speed"):
+        targets_to_action(np.array([4.0]), np.array([0.0]), DIRECT)
+
+
+def test_direct_control_integrates_the_commanded_acceleration_and_clips_the_speed():
+    dyn = AgentDynamics(np.zeros((2, 4)), DIRECT)
+    dyn.step(np.array([5.0, -5.0]), np.array([0.0, 0.0]), 0.025, 10)  # 0.25 s
+    assert dyn.poses[:, 3] == pytest.approx([1.25, 0.0])  # v = a t; no reversing
+    assert dyn.poses[0, 0] == pytest.approx(0.5 * 5.0 * 0.25**2 + 0.5 * 5.0 * 0.025 * 0.25, rel=1e-6)  # semi-implicit Euler
+    for _ in range(8):
+        dyn.step(np.array([5.0, 0.0]), np.array([0.0, 0.0]), 0.025, 10)
+    assert dyn.poses[0, 3] == pytest.approx(DIRECT.max_speed)  # clipped at the speed limit
+
+
+def test_direct_control_applies_the_steering_angle_at_once():
+    direct, pid = AgentDynamics(np.array([[0.0, 0.0, 0.0, 3.0]]), DIRECT), AgentDynamics(np.array([[0.0, 0.0, 0.0, 3.0]]), CFG)
+    direct.step(np.array([0.0]), np.array([0.3]), 0.025, 1)
+    pid.step(np.array([3.0]), np.array([0.3]), 0.025, 1)
+    assert direct.steer[0] == pytest.approx(0.3)  # no PID, no rate limit
+    assert pid.steer[0] == pytest.approx(CFG.max_steer_rate * 0.025)  # the rate limit binds under PID
+    beta = math.atan(0.5 * math.tan(0.3))
+    assert direct.poses[0, 2] == pytest.approx(3.0 * 0.025 / 1.3 * math.sin(beta))
+
+
+def test_an_unknown_control_mode_is_refused_naming_both():
+    from sumo_svo.config import ConfigError, EnvConfig
+
+    with pytest.raises(ConfigError, match="vehicle.control='torque'.*'pid'.*'direct'"):
+        EnvConfig(vehicle=VehicleConfig(control="torque")).validate()
