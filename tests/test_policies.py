@@ -25,3 +25,14 @@ def test_random_policy_is_reproducible_per_episode(make_env):
 def test_unknown_policy_name():
     with pytest.raises(ValueError, match="unknown policy 'ppo'"):
         make_policy("ppo")
+
+
+def test_idm_drives_under_the_authors_direct_control(make_env):
+    from sumo_svo.config import VehicleConfig
+
+    direct = make_env(scenario="merge", n_agents=4, vehicle=VehicleConfig(control="direct"))
+    pid = make_env(scenario="merge", n_agents=4)
+    res, ref = run_episode(direct, IDMPolicy(), 1), run_episode(pid, IDMPolicy(), 1)
+    assert res.summary["arrived"] > 0 and res.summary["offroad"] == 0  # it asks for accelerations and still arrives
+    assert res.summary["speed"] == pytest.approx(ref.summary["speed"], abs=0.15)  # much as under the PID targets
+    assert not np.array_equal(res.agents["speed"], ref.agents["speed"])  # another mapping, other motion
