@@ -3,8 +3,8 @@
 What an evaluation of each method costs beyond the environment is its acting: one deterministic forward
 per decision for the live agents, plus whatever fills the SVO slots. So every method acts on the *same*
 states: MACAD drives 20-agent episodes (seeds SEED + k) of one scenario, and at every decision each
-method's policy is called on that state, in turn, and timed (its action unused); the environment step is
-timed once. Methods: MACAD and TrueSVO from their committed checkpoints, Recog = the TrueSVO checkpoint
+method's policy is called on that state, in turn (the order rotating from decision to decision), and
+timed (its action unused); the environment step is timed once. Methods: MACAD and TrueSVO from their committed checkpoints, Recog = the TrueSVO checkpoint
 with the committed recognition network filling the neighbours' SVO slots, and ownsvo, CoPO and copo-fixed
 from checkpoints trained here for a few decisions at the default model (their cost, not their skill).
 Prints per decision the environment step and each method's acting time, and the cost of a full-horizon
@@ -76,6 +76,11 @@ def main() -> None:
                 policy, _ = checkpoint_policy(env, str(path))
                 policies[name] = policy.with_source(parse_source(source)) if source else policy
             run_episode(env, policies["macad"], args.seed)  # warm-up: numba kernels, torch
+            env.reset(seed=args.seed)
+            for policy in policies.values():  # each network's first forward, Recog's lazy load
+                policy.reset(args.seed)
+                policy(env)
+            names = list(policies)
             acting = {m: 0.0 for m in policies}
             env_s, decisions = 0.0, 0
             for k in range(args.episodes):
@@ -85,7 +90,9 @@ def main() -> None:
                     policy.reset(seed)
                 while not env.done:
                     actions = {}
-                    for name, policy in policies.items():
+                    first = decisions % len(names)  # the calling order rotates, so no method always goes first
+                    for name in names[first:] + names[:first]:
+                        policy = policies[name]
                         t0 = time.perf_counter()
                         actions[name] = policy(env)
                         acting[name] += time.perf_counter() - t0

@@ -70,7 +70,7 @@ def checkpoint_scenario(args: argparse.Namespace, command: str) -> dict:
     from .checkpoint import trained_scenario
 
     trained = trained_scenario(Path(args.checkpoint))
-    spawn = _default_spawn(args, trained)
+    spawn = _default_spawn(args, trained) | _default_control(args)
     if args.scenario is None:
         if trained is None:
             raise ConfigError(f"sumo-svo {command}: {args.checkpoint} names no training scenario in its manifest or "
@@ -111,6 +111,24 @@ def _default_spawn(args: argparse.Namespace, trained: str | None) -> dict:
     fields = {k: getattr(saved, k) for k in SPAWN_FIELDS}
     args.set = [*args.set, *(f"{k}={v}" for k, v in fields.items() if v is not None)]
     return {"trained_spawn": fields}
+
+
+def _default_control(args: argparse.Namespace) -> dict:
+    """Without `--set vehicle.control=`, a checkpoint drives the vehicle it was trained to drive (its action
+    mapping; configs saved before the option: "pid"). Returns what the metadata records."""
+    from .checkpoint import read_manifest
+
+    given = {s.split("=", 1)[0].strip().removeprefix("env.") for s in getattr(args, "set", [])}
+    if "vehicle.control" in given or not Path(args.checkpoint).with_suffix(".json").exists():
+        return {}  # (a missing checkpoint is reported where it is loaded)
+    config = read_manifest(Path(args.checkpoint)).get("config") or {}
+    env = config.get("env", config) if isinstance(config, dict) else {}
+    vehicle = env.get("vehicle") if isinstance(env, dict) else None
+    control = vehicle.get("control", "pid") if isinstance(vehicle, dict) else "pid"
+    if control == "pid":
+        return {}
+    args.set = [*args.set, f"vehicle.control={control}"]
+    return {"trained_control": control}
 
 
 def _same_scenario(a: str, b: str) -> bool:

@@ -26,8 +26,9 @@ class VehicleConfig:
     """How an action drives the bicycle model. "pid" (the paper's text, P:226): action speed in [-1, 1] ->
     a target speed in [0, max_speed], steer -> a target steering angle, both tracked by the PIDs below.
     "direct" (the authors' code, Universe `vehicle_neural.py`): speed -> an acceleration speed * max_accel
-    and steer -> the steering angle steer * max_steer, applied at once with no PID, the speed clipped to
-    [0, max_speed] (docs/paper-differences.md)."""
+    and steer -> the steering angle steer * max_steer, applied at once with no PID, moving the authors'
+    kinematic model (no slip angle, yaw rate v tan(delta) / wheelbase, explicit Euler), the speed clipped
+    to [0, max_speed] (docs/paper-differences.md)."""
 
     length: float = 4.2
     """Body length [m] (the authors' vehicles are 4.2 m x 2.0 m)."""
@@ -238,6 +239,9 @@ class EnvConfig:
         if not self.vehicle.max_speed > 0 or not self.observation.perception_range > 0:
             raise ConfigError(f"vehicle.max_speed={self.vehicle.max_speed}, observation.perception_range="
                               f"{self.observation.perception_range}: both must be > 0 (they normalise the features)")
+        if not self.vehicle.max_accel > 0 or not self.vehicle.max_steer > 0:
+            raise ConfigError(f"vehicle.max_accel={self.vehicle.max_accel}, vehicle.max_steer={self.vehicle.max_steer}: "
+                              "both must be > 0 (they scale the actions)")
         if self.observation.max_vehicles < 1 or self.observation.history < 1:
             raise ConfigError("observation.max_vehicles and observation.history must be >= 1")
         if self.observation.points_per_element < 2:

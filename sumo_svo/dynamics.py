@@ -10,7 +10,8 @@ axles (Rajamani, "Vehicle Dynamics and Control", 2.2):
     theta'= v / l_r * sin(beta)
     v'    = a
 
-so a constant steering angle delta drives a circle of radius l_r / sin(beta).
+so a constant steering angle delta drives a circle of radius l_r / sin(beta). Under control "direct"
+the motion is the authors' model instead (no slip angle; see kernels.direct_bicycle).
 """
 from __future__ import annotations
 
@@ -77,7 +78,7 @@ class AgentDynamics:
         if cfg.control == "direct":
             kernels.direct_bicycle(x, y, th, v, steer, np.asarray(target_speed, dtype=np.float64)[rows],
                                    np.asarray(target_steer, dtype=np.float64)[rows], float(dt), int(substeps),
-                                   float(lr), float(half_ratio), float(cfg.max_speed))
+                                   float(cfg.wheelbase), float(cfg.max_speed))
             self.steer[rows] = steer
             self.poses[rows] = np.stack([x, y, th, v], axis=1)
             return

@@ -72,20 +72,22 @@ def pid_bicycle(x, y, th, v, steer, s_int, s_prev, w_int, w_prev, target_speed, 
 
 
 @njit(cache=True)
-def direct_bicycle(x, y, th, v, steer, accel, steer_cmd, dt, substeps, lr, half_ratio, max_speed):
-    """`substeps` control steps of the kinematic bicycle driven directly by an acceleration and a steering
-    angle (control "direct", the authors' mapping: no PID, no steering-rate limit), in place on the (n,)
-    state arrays; the speed stays in [0, max_speed]. The same semi-implicit Euler step as `pid_bicycle`."""
+def direct_bicycle(x, y, th, v, steer, accel, steer_cmd, dt, substeps, wheelbase, max_speed):
+    """`substeps` control steps of control "direct", in place on the (n,) state arrays: the authors' vehicle
+    as coded (Universe `vehicle_model.py`, `BicycleModel.forward`), driven by an acceleration and a steering
+    angle applied at once (no PID, no steering-rate limit). Their model has no slip angle: the pose point
+    moves along the heading and turns at v tan(delta) / L, by explicit Euler (position and heading with
+    the old speed, then the speed), the speed clipped to [0, max_speed]."""
     for i in range(x.shape[0]):
         xi, yi, ti, vi = x[i], y[i], th[i], v[i]
         st = steer_cmd[i]
-        beta = math.atan(half_ratio * math.tan(st))
+        yaw = math.tan(st) / wheelbase
         for _ in range(substeps):
-            vi = min(max(vi + accel[i] * dt, 0.0), max_speed)
             step = vi * dt
-            xi = xi + step * math.cos(ti + beta)
-            yi = yi + step * math.sin(ti + beta)
-            ti = ti + step / lr * math.sin(beta)
+            xi = xi + step * math.cos(ti)
+            yi = yi + step * math.sin(ti)
+            ti = ti + step * yaw
+            vi = min(max(vi + accel[i] * dt, 0.0), max_speed)
         x[i], y[i], v[i], steer[i] = xi, yi, vi, st
         th[i] = (ti + _PI) % _TWO_PI - _PI
 

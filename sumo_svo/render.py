@@ -160,7 +160,10 @@ def write_layouts(scenario, vehicle, out: str | Path, layouts: list[str] | None 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.stem + ".partial" + out.suffix)  # written whole, then renamed
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(out)
+    try:
+        fig.savefig(tmp, dpi=110, format=out.suffix[1:] or matplotlib.rcParams["savefig.format"])
+        tmp.replace(out)
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
     return out

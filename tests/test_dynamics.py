@@ -88,7 +88,7 @@ def test_direct_control_integrates_the_commanded_acceleration_and_clips_the_spee
     dyn = AgentDynamics(np.zeros((2, 4)), DIRECT)
     dyn.step(np.array([5.0, -5.0]), np.array([0.0, 0.0]), 0.025, 10)  # 0.25 s
     assert dyn.poses[:, 3] == pytest.approx([1.25, 0.0])  # v = a t; no reversing
-    assert dyn.poses[0, 0] == pytest.approx(0.5 * 5.0 * 0.25**2 + 0.5 * 5.0 * 0.025 * 0.25, rel=1e-6)  # semi-implicit Euler
+    assert dyn.poses[0, 0] == pytest.approx(0.5 * 5.0 * 0.25**2 - 0.5 * 5.0 * 0.025 * 0.25, rel=1e-6)  # explicit Euler
     for _ in range(8):
         dyn.step(np.array([5.0, 0.0]), np.array([0.0, 0.0]), 0.025, 10)
     assert dyn.poses[0, 3] == pytest.approx(DIRECT.max_speed)  # clipped at the speed limit
@@ -100,8 +100,9 @@ def test_direct_control_applies_the_steering_angle_at_once():
     pid.step(np.array([3.0]), np.array([0.3]), 0.025, 1)
     assert direct.steer[0] == pytest.approx(0.3)  # no PID, no rate limit
     assert pid.steer[0] == pytest.approx(CFG.max_steer_rate * 0.025)  # the rate limit binds under PID
-    beta = math.atan(0.5 * math.tan(0.3))
-    assert direct.poses[0, 2] == pytest.approx(3.0 * 0.025 / 1.3 * math.sin(beta))
+    # the authors' model: no slip angle, the car moves along its heading and turns at v tan(delta) / L
+    assert direct.poses[0, 2] == pytest.approx(3.0 * 0.025 * math.tan(0.3) / DIRECT.wheelbase)
+    assert direct.poses[0, 1] == pytest.approx(0.0) and direct.poses[0, 0] == pytest.approx(3.0 * 0.025)
 
 
 def test_an_unknown_control_mode_is_refused_naming_both():
@@ -109,3 +110,6 @@ def test_an_unknown_control_mode_is_refused_naming_both():
 
     with pytest.raises(ConfigError, match="vehicle.control='torque'.*'pid'.*'direct'"):
         EnvConfig(vehicle=VehicleConfig(control="torque")).validate()
+    for bad in ({"max_accel": 0.0}, {"max_steer": -0.1}):
+        with pytest.raises(ConfigError, match="both must be > 0"):
+            EnvConfig(vehicle=VehicleConfig(**bad)).validate()

@@ -226,6 +226,24 @@ def test_pid_bicycle_matches_the_numpy_definition(gains):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
 
 
+def test_direct_bicycle_matches_the_authors_model_written_out():
+    """Universe's BicycleModel.forward as the authors coded it: x += v cos(th) dt, y += v sin(th) dt,
+    th += v tan(delta) / L dt, then v += a dt, clipped to [0, v_max]."""
+    c = VehicleConfig(control="direct")
+    rng = np.random.default_rng(12)
+    n = 15
+    x, y, th, v = rng.uniform(-50, 50, n), rng.uniform(-50, 50, n), rng.uniform(-3, 3, n), rng.uniform(0, 6, n)
+    accel, delta = rng.uniform(-5, 5, n), rng.uniform(-0.7, 0.7, n)
+    rx, ry, rth, rv = x.copy(), y.copy(), th.copy(), v.copy()
+    for _ in range(10):
+        rx, ry, rth = rx + rv * np.cos(rth) * 0.025, ry + rv * np.sin(rth) * 0.025, rth + rv * np.tan(delta) / c.wheelbase * 0.025
+        rv = np.clip(rv + accel * 0.025, 0.0, c.max_speed)
+    steer = np.zeros(n)
+    kernels.direct_bicycle(x, y, th, v, steer, accel, delta, 0.025, 10, c.wheelbase, c.max_speed)
+    for a, b in zip((x, y, th, v, steer), (rx, ry, (rth + np.pi) % (2 * np.pi) - np.pi, rv, delta)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+
+
 def test_collisions_accept_an_empty_background_of_any_shape():
     from sumo_svo.events import collisions
 

@@ -116,6 +116,7 @@ def test_training_on_a_learnable_synthetic_dataset_beats_the_constant_predictor(
     static = FeatureBuilder(load_scenario("bottleneck"), sc_cfg.observation, sc_cfg.vehicle).static_table()
     net, manifest = load_recognition(tmp_path / "run" / "best.pt", static_table=static)
     assert manifest["model"]["variant"] == "full" and manifest["baselines"]["chance_0.5"] == pytest.approx(0.25, abs=0.03)
+    assert manifest["vehicle"]["control"] == "pid"  # how the collected agents moved, checked where it is used
     from sumo_svo.checkpoint import IncompatibleCheckpointError
 
     with pytest.raises(IncompatibleCheckpointError, match="is a 'full' recognition network, not 'wo-map'"):
@@ -205,3 +206,16 @@ def test_recog_specs_give_clear_errors(tmp_path):
     with pytest.raises(ConfigError, match="unknown neighbour SVO source 'recog'"):
         parse_source("recog")
     assert target_mask(torch.tensor([[0, 1, 2]]), torch.ones(1, 3, 2, dtype=torch.bool)).tolist() == [[False, True, False]]
+
+
+@pytest.mark.sumo
+def test_a_recognition_network_refuses_agents_that_move_under_another_control(make_env):
+    from sumo_svo.config import VehicleConfig
+    from sumo_svo.recognition import source as _recog  # noqa: F401 (registers recog:PATH)
+    from sumo_svo.svo_sources import parse_source
+
+    path = ROOT / "checkpoints" / "recog-bottleneck-full" / "best.pt"  # trained on PID-driven agents (no "vehicle": pid)
+    env = make_env(scenario="bottleneck", n_agents=4, vehicle=VehicleConfig(control="direct"))
+    env.reset(seed=0)
+    with pytest.raises(ConfigError, match="control 'pid'.*'direct'"):
+        parse_source(f"recog:{path}").estimate(env, np.arange(4))

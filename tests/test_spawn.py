@@ -135,6 +135,27 @@ def test_a_checkpoint_is_evaluated_at_its_training_density(tmp_path):
     assert _default_spawn(told, "bottleneck") == {} and told.set == ["env.spawn_spacing=9"]  # the user's choice stands
 
 
+def test_a_checkpoint_drives_the_vehicle_it_was_trained_on(tmp_path):
+    """eval / voi / collect carry vehicle.control of the training config (old configs: pid), unless given."""
+    import argparse
+
+    from sumo_svo.cli import _default_control
+    from sumo_svo.config import VehicleConfig
+
+    ckpt = tmp_path / "best.pt"
+    ckpt.write_bytes(b"")
+    config = TrainConfig(env=EnvConfig(vehicle=VehicleConfig(control="direct"))).validate().to_dict()
+    (tmp_path / "best.json").write_text(json.dumps({"config": config}))
+    args = argparse.Namespace(checkpoint=str(ckpt), set=["horizon=50"])
+    assert _default_control(args) == {"trained_control": "direct"} and args.set == ["horizon=50", "vehicle.control=direct"]
+    told = argparse.Namespace(checkpoint=str(ckpt), set=["env.vehicle.control=pid"])
+    assert _default_control(told) == {} and told.set == ["env.vehicle.control=pid"]  # the user's choice stands
+    del config["env"]["vehicle"]["control"]  # saved before the option
+    (tmp_path / "best.json").write_text(json.dumps({"config": config}))
+    old = argparse.Namespace(checkpoint=str(ckpt), set=[])
+    assert _default_control(old) == {} and old.set == []
+
+
 def test_the_layout_picture_draws_one_panel_per_layout_and_refuses_an_unknown_one(tmp_path, capsys):
     import matplotlib.image as mpimg
 
@@ -144,6 +165,8 @@ def test_the_layout_picture_draws_one_panel_per_layout_and_refuses_an_unknown_on
     assert main(["plot", "layouts", "--scenario", "merge", "--layouts", "paper", "--out", str(tmp_path / "one.png")]) == 0
     every, one = mpimg.imread(tmp_path / "all.png"), mpimg.imread(tmp_path / "one.png")
     assert every.shape[0] == one.shape[0] and every.shape[1] == pytest.approx(3 * one.shape[1], rel=0.02)  # side by side
+    assert main(["plot", "layouts", "--scenario", "merge", "--layouts", "paper", "--out", str(tmp_path / "noext")]) == 0
+    assert (tmp_path / "noext").stat().st_size > 0  # matplotlib's default format, not one named after ".partial"
     assert not list(tmp_path.glob("*.partial*"))
     assert main(["plot", "layouts", "--scenario", "merge", "--layouts", "nosuch", "--out", str(tmp_path / "x.png")]) != 0
     assert "nosuch" in capsys.readouterr().err and not (tmp_path / "x.png").exists()

@@ -55,6 +55,10 @@ class RecognitionSource:
             if self.manifest["observation"]["max_vehicles"] != env.cfg.observation.max_vehicles:
                 raise ConfigError(f"{self.path} expects {self.manifest['observation']['max_vehicles']} vehicle slots, "
                                   f"this environment has {env.cfg.observation.max_vehicles}")
+            trained = (self.manifest.get("vehicle") or {}).get("control", "pid")  # manifests before it: pid
+            if trained != env.cfg.vehicle.control:
+                raise ConfigError(f"{self.path} was trained on data of vehicles under control {trained!r}, this "
+                                  f"environment's agents move under {env.cfg.vehicle.control!r} (vehicle.control)")
             self._scenario = env.scenario.name
 
     def reset(self, seed: int | None) -> None:

@@ -13,6 +13,8 @@ best. `resume=True` continues from `latest.pt` exactly (counters, optimiser, RNG
 """
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import sys
 import time
@@ -90,6 +92,7 @@ class RecognitionTrainer:
         self.device = torch.device(cfg.device)
         self.data, self.dataset = load_dataset(data_dir)
         env_cfg = EnvConfig.from_saved(self.dataset["env"])
+        self.vehicle = dataclasses.asdict(env_cfg.vehicle)  # how the collected agents moved (vehicle.control)
         scenario = load_scenario(env_cfg.scenario, env_cfg.events, env_cfg.observation)
         self.static_table = FeatureBuilder(scenario, env_cfg.observation, env_cfg.vehicle).static_table()
         obs = env_cfg.observation
@@ -121,7 +124,7 @@ class RecognitionTrainer:
                 "scenario": self.dataset["scenario"], "decision": self.dataset["decision"],
                 "dataset": {"samples": self.dataset["samples"], "seed": self.dataset["seed"],
                             "episodes": self.dataset["episodes"], "actions": self.dataset["actions"]},
-                "observation": self.observation, "updates": self.updates, "best_val_mae": self.best,
+                "observation": self.observation, "vehicle": self.vehicle, "updates": self.updates, "best_val_mae": self.best,
                 "baselines": self.baselines, "val_episodes": int(len(np.unique(self.data["episode"][self.val])))}
 
     def _save(self, name: str, full: bool) -> None:
