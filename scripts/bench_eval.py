@@ -58,7 +58,9 @@ def main() -> None:
 
     torch.set_num_threads(1)
     sc = args.scenario
-    committed = lambda m: ROOT / "checkpoints" / f"{sc}-{m}-s0" / "best.pt"  # noqa: E731
+    # The committed TrueSVO/MACAD pair with a recognition network of the same data: on the bottleneck the
+    # runs of its earlier layout (checkpoints/bottleneck-*-sparse-s0), on the merge its default ones.
+    committed = lambda m: ROOT / "checkpoints" / f"{sc}-{m}{'-sparse' if sc == 'bottleneck' else ''}-s0" / "best.pt"  # noqa: E731
     decision = Path(args.decision or committed("truesvo"))
     macad = Path(args.macad or committed("macad"))
     recog = Path(args.recog or ROOT / "checkpoints" / f"recog-{sc}-full" / "best.pt")
@@ -69,7 +71,7 @@ def main() -> None:
         checkpoints = {"macad": (macad, None), "truesvo": (decision, None), "recog": (decision, f"recog:{recog}")}
         for m in ("ownsvo", "copo", "copo-fixed"):
             checkpoints[m] = (tiny_run(m, sc, args.train_steps, Path(tmp)), None)
-        env = SVOEnv(scenario=sc, n_agents=20)
+        env = SVOEnv(scenario=sc, n_agents=20, spawn="sparse")  # the committed pair's layout
         try:
             policies = {}
             for name, (path, source) in checkpoints.items():

@@ -6,7 +6,7 @@ vehicle slot. Reports the mean absolute gradient for the ego's own slot and for 
 neighbour slots (per neighbour and summed over the neighbours in view), and the same for a control
 input with no meaning for the task: the `known` flag's gradient is reported beside it.
 
-Usage: python scripts/svo_attribution.py --checkpoint checkpoints/bottleneck-truesvo-s0/best.pt \
+Usage: python scripts/svo_attribution.py --checkpoint checkpoints/bottleneck-truesvo-sparse-s0/best.pt \
            --scenario bottleneck --episodes 10 [--json out.json]
 """
 from __future__ import annotations
@@ -34,7 +34,9 @@ def main() -> None:
     p.add_argument("--json")
     args = p.parse_args()
     torch.set_num_threads(1)
-    env = SVOEnv(EnvConfig(scenario=args.scenario, n_agents=20, svo=args.svo))
+    from sumo_svo.learned import trained_layout
+
+    env = SVOEnv(EnvConfig(scenario=args.scenario, n_agents=20, svo=args.svo, **trained_layout(args.checkpoint)))
     ego_g, nbr_g, nbr_sum, known_g = [], [], [], []
     try:
         net, cfg = load_policy(args.checkpoint, "cpu", env)

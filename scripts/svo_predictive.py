@@ -11,7 +11,7 @@ whatever they would tell it is already in their histories.
 Prints the validation error of each (as R^2 per target) and the paired difference of squared errors
 with a bootstrap 95 % interval over validation episodes.
 
-Usage: python scripts/svo_predictive.py --checkpoint checkpoints/bottleneck-truesvo-s0/best.pt \
+Usage: python scripts/svo_predictive.py --checkpoint checkpoints/bottleneck-truesvo-sparse-s0/best.pt \
            --scenario bottleneck --episodes 60 [--json out.json]
 """
 from __future__ import annotations
@@ -34,7 +34,9 @@ TARGETS = [f"{k}@{h / 4:g}s" for h in HORIZONS for k in ("dx", "dy", "speed")]
 
 
 def collect(checkpoint: str, scenario: str, episodes: int, seed: int, stride: int, svo: str = "random"):
-    env = SVOEnv(EnvConfig(scenario=scenario, n_agents=20, svo=svo))
+    from sumo_svo.learned import trained_layout
+
+    env = SVOEnv(EnvConfig(scenario=scenario, n_agents=20, svo=svo, **trained_layout(checkpoint)))
     feats, svo, targets, episode_of = [], [], [], []
     try:
         net, cfg = load_policy(checkpoint, "cpu", env)

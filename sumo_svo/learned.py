@@ -115,3 +115,10 @@ def load_learned(path: str | Path, env, device: str = "cpu", deterministic: bool
     policy = LearnedPolicy(net, cfg.method, deterministic=deterministic, source=source, device=device,
                            ego=parse_ego(manifest.get("ego_input")))
     return policy, cfg, manifest
+
+
+def trained_layout(path: str | Path) -> dict:
+    """The spawn layout and density knobs a checkpoint was trained on, as EnvConfig fields (configs saved
+    before named layouts: the layout of that time), for scripts that build their own environment."""
+    cfg = TrainConfig.from_saved(ckpt.read_manifest(Path(path))["config"]).validate().env
+    return {"spawn": cfg.spawn, "spawn_length": cfg.spawn_length, "spawn_spacing": cfg.spawn_spacing}

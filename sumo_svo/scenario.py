@@ -205,6 +205,10 @@ class Scenario:
             if not routes:
                 raise ScenarioError(f"{where}: no [[route]] starts on lane {lane_id!r}; add one or drop the zone")
             if "positions" in zone:
+                if length is not None or spacing is not None:
+                    raise ScenarioError(f"{where}: spawn layout {layout!r} lists fixed `positions`; env.spawn_length and "
+                                        "env.spawn_spacing act on start/end/spacing zones only: drop them or choose a "
+                                        "layout of zones (e.g. env.spawn=sparse)")
                 at = np.asarray(zone["positions"], dtype=float)
                 if at.ndim != 1 or not len(at) or at.min() < 0 or at.max() > lane.getLength():
                     raise ScenarioError(f"{where}: `positions` must be lane positions in [0, {lane.getLength():.1f}] m")

@@ -177,8 +177,10 @@ def test_stepping_before_reset_is_an_error_and_after_the_end_a_no_op(make_env):
 def test_unknown_scenario_and_too_many_agents():
     with pytest.raises(ScenarioError, match="unknown scenario"):
         SVOEnv(EnvConfig(scenario="roundabout"))
-    with pytest.raises(ConfigError, match=r"45 agents requested.*holds 44"):
-        SVOEnv(EnvConfig(scenario="bottleneck", n_agents=45))
+    with pytest.raises(ConfigError, match=r"45 agents requested.*'sparse'.*holds 44"):
+        SVOEnv(EnvConfig(scenario="bottleneck", n_agents=45, spawn="sparse"))
+    with pytest.raises(ConfigError, match=r"21 agents requested.*'paper'.*holds 20"):  # the default layout
+        SVOEnv(EnvConfig(scenario="bottleneck", n_agents=21))
 
 
 def test_a_second_open_environment_fails_loudly_when_libsumo_is_required(make_env):

@@ -128,16 +128,23 @@ def test_a_grid_that_trains_nothing_skips_what_is_neither_there_nor_committed(tm
     from sumo_svo.experiments.grid import run_sources
     from sumo_svo.experiments.sweep import plan
 
+    # the bottleneck's committed runs of the layout before 2026-12-17 (their configs name no layout: sparse)
     grid = Grid(methods=["macad", "truesvo"], seeds=[0], steps=100_000, episodes=2, train=False,
+                recipes={"sparse": ["env.spawn=sparse"]},
                 sources={"truesvo": ["constant:0.5", "recog:checkpoints/recog-{scenario}-full/best.pt", "noise"]}).validate()
     p = plan(grid, COMMANDS, tmp_path / "runs", ROOT / "checkpoints", 1, 100)
-    assert p.skipped == [] and [t.name for t in p.tasks] == ["bottleneck-macad-s0 evaluation", "bottleneck-truesvo-s0 evaluation"]
+    assert p.skipped == [] and [t.name for t in p.tasks] == ["bottleneck-macad-sparse-s0 evaluation",
+                                                             "bottleneck-truesvo-sparse-s0 evaluation"]
     truesvo = [r for r in grid.runs() if r.method == "truesvo"][0]
     assert run_sources(truesvo) == ["true", "noise", "constant:0.5", "recog:checkpoints/recog-bottleneck-full/best.pt"]
     assert p.tasks[1].args[1][p.tasks[1].args[1].index("--sources") + 1:][:4] == run_sources(truesvo)
     grid.methods, grid.sources = ["ownsvo", "macad"], {}
     p = plan(grid.validate(), COMMANDS, tmp_path / "runs", tmp_path / "nothing", 1, 100)
-    assert p.tasks == [] and p.skipped == ["bottleneck-ownsvo-s0", "bottleneck-macad-s0"]
+    assert p.tasks == [] and p.skipped == ["bottleneck-ownsvo-sparse-s0", "bottleneck-macad-sparse-s0"]
+    # the default recipe is the scenario's default layout: the bottleneck's MACAD there is committed, the others are not
+    grid.recipes = {"default": []}
+    p = plan(grid.validate(), COMMANDS, tmp_path / "runs", ROOT / "checkpoints", 1, 100)
+    assert [t.name for t in p.tasks] == ["bottleneck-macad-s0 evaluation"] and p.skipped == ["bottleneck-ownsvo-s0"]
     assert all("not trained" in note for _, note in p.notes)
     with pytest.raises(ConfigError, match=r"\[sources\] copo"):
         Grid(methods=["macad"], sources={"copo": ["noise"]}).validate()
@@ -161,21 +168,25 @@ def test_a_sweep_trains_evaluates_then_resumes_with_nothing_to_do(tmp_path, caps
 
 @pytest.mark.sumo
 def test_a_sweep_of_committed_runs_gives_the_same_rows_on_ray_as_on_local_processes(tmp_path, local_ray):
+    grid = tmp_path / "sparse.toml"  # the bottleneck's committed TrueSVO and MACAD runs of the earlier layout
+    grid.write_text('[recipes.sparse]\nset = ["env.spawn=sparse"]\n')
+
     def sweep(runs: Path, *extra: str) -> Path:
-        argv = ["sweep", "--methods", "truesvo", "macad", "--seeds", "0", "--episodes", "2", "--agents", "8",
-                "--runs", str(runs), "--checkpoints", str(ROOT / "checkpoints"), "--resamples", "200", *extra]
+        argv = ["sweep", "--grid", str(grid), "--methods", "truesvo", "macad", "--seeds", "0", "--episodes", "2",
+                "--agents", "8", "--runs", str(runs), "--checkpoints", str(ROOT / "checkpoints"), "--resamples", "200", *extra]
         assert main(argv) == 0
         return runs
 
     local, ray = sweep(tmp_path / "local"), sweep(tmp_path / "ray", "--ray-address", local_ray)
-    for name in ("bottleneck-truesvo-s0/eval-2.csv", "bottleneck-truesvo-s0/voi/eval-noise.csv", "bottleneck-macad-s0/eval-2.csv"):
+    for name in ("bottleneck-truesvo-sparse-s0/eval-2.csv", "bottleneck-truesvo-sparse-s0/voi/eval-noise.csv",
+                 "bottleneck-macad-sparse-s0/eval-2.csv"):
         assert len(rows(local / name)) == 2 and rows(local / name) == rows(ray / name), name
-    assert not (local / "bottleneck-truesvo-s0" / "best.pt").exists()  # the committed checkpoints were evaluated as they are
+    assert not (local / "bottleneck-truesvo-sparse-s0" / "best.pt").exists()  # the committed checkpoints were evaluated as they are
 
 
 @pytest.mark.sumo
 def test_eval_with_workers_gives_the_rows_of_one_worker(tmp_path):
-    ck = str(ROOT / "checkpoints" / "bottleneck-truesvo-s0" / "best.pt")
+    ck = str(ROOT / "checkpoints" / "bottleneck-truesvo-sparse-s0" / "best.pt")
     base = ["eval", "--checkpoint", ck, "--episodes", "4", "--agents", "8", "--seed", "5", "--quiet"]
     assert main([*base, "--csv", str(tmp_path / "one.csv"), "--agents-csv", str(tmp_path / "one-agents.csv")]) == 0
     assert main([*base, "--csv", str(tmp_path / "two.csv"), "--agents-csv", str(tmp_path / "two-agents.csv"),

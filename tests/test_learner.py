@@ -114,8 +114,8 @@ def test_the_trainer_runs_a_learner_that_is_not_sac_and_stores_its_fields(tmp_pa
     assert resumed.learner.updates == t.learner.updates  # its state came back through the seam
 
 
-@pytest.mark.parametrize("run", ["bottleneck-macad-s0", "merge-truesvo-s0"])
-def test_committed_checkpoints_evaluate_to_their_committed_rows(run):
+@pytest.mark.parametrize("run, results", [("bottleneck-macad-sparse-s0", "bottleneck-macad-s0"), ("merge-truesvo-s0", "merge-truesvo-s0")])
+def test_committed_checkpoints_evaluate_to_their_committed_rows(run, results):
     """Checkpoints written before the seam (state["sac"]) load as actor only, and the first episodes of
     their committed 200-episode evaluation come out the same, row for row."""
     from sumo_svo.env import SVOEnv
@@ -123,12 +123,12 @@ def test_committed_checkpoints_evaluate_to_their_committed_rows(run):
     from sumo_svo.learned import LearnedPolicy, load_policy
 
     path = ROOT / "checkpoints" / run / "best.pt"
-    committed = ROOT / "docs" / "results" / "seeds" / run / "eval-200.csv"
+    committed = ROOT / "docs" / "results" / "seeds" / results / "eval-200.csv"  # named before the layouts were
     state, _ = ckpt.load(path)
     assert "sac" in state and "actor" not in state  # the old layout
     expected = list(csv.DictReader(line for line in open(committed) if not line.startswith("#")))[:2]
     scenario = run.split("-")[0]
-    env = SVOEnv(EnvConfig(scenario=scenario, n_agents=20))
+    env = SVOEnv(EnvConfig(scenario=scenario, n_agents=20, spawn="sparse"))  # their layout
     try:
         net, cfg = load_policy(path, env=env)
         assert not any("critic" in k for k in net.state_dict())  # evaluation builds only what acts

@@ -15,7 +15,7 @@ from sumo_svo.metrics import read_metadata
 from sumo_svo.recognition.curves import SPAWN_FIELDS, curve_plan, curves_env_config, parse_variants
 from tests.conftest import ROOT
 
-DECISION = ROOT / "checkpoints" / "bottleneck-truesvo-s0" / "best.pt"
+DECISION = ROOT / "checkpoints" / "bottleneck-truesvo-sparse-s0" / "best.pt"
 FULL = ROOT / "checkpoints" / "recog-bottleneck-full" / "best.pt"
 WO_MAP = ROOT / "checkpoints" / "recog-bottleneck-wo-map" / "best.pt"
 
@@ -83,7 +83,7 @@ def test_the_environment_is_the_checkpoints_training_environment(tmp_path):
     assert (told.spawn, told.spawn_length, told.spawn_spacing, told.horizon, told.n_agents) == ("sparse", None, 12.0, 30, 8)
     # another map: its own default layout, the rest of the training environment kept
     other = curves_env_config(ckpt, scenario="bottleneck")
-    assert (other.scenario, other.spawn, other.spawn_length, other.horizon) == ("bottleneck", "sparse", None, 60)
+    assert (other.scenario, other.spawn, other.spawn_length, other.horizon) == ("bottleneck", "paper", None, 60)
 
 
 def test_the_command_line_takes_scenario_and_spawn_from_the_checkpoint(tmp_path, capsys):

@@ -12,7 +12,7 @@ from sumo_svo.nn.recognition import RecognitionNetwork, target_mask
 from sumo_svo.recognition.dataset import FIELDS, DatasetError, load_dataset, read_shard, write_manifest, write_shard
 from tests.conftest import ROOT
 
-CKPT = ROOT / "checkpoints" / "bottleneck-truesvo-s0" / "best.pt"
+CKPT = ROOT / "checkpoints" / "bottleneck-truesvo-sparse-s0" / "best.pt"
 V, H, S = 17, 10, 46
 
 

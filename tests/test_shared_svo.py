@@ -9,7 +9,7 @@ from sumo_svo.errors import ConfigError
 from sumo_svo.metrics import read_metadata, read_rows
 
 ROOT = Path(__file__).resolve().parents[1]
-MACAD = ROOT / "checkpoints" / "bottleneck-macad-s0" / "best.pt"
+MACAD = ROOT / "checkpoints" / "bottleneck-macad-sparse-s0" / "best.pt"
 
 
 @pytest.mark.sumo

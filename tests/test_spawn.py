@@ -46,7 +46,9 @@ def test_no_overlapping_spawns_at_the_densest_setting(make_env):
             x = np.sort(p[ids, 0])
             assert (np.diff(x) >= 4.2 - 1e-9).all()  # no two bodies of a lane overlap
     with pytest.raises(ConfigError, match="5.00 m apart.*need 6.20 m"):
-        make_env(scenario="bottleneck", spawn_spacing=5.0)
+        make_env(scenario="bottleneck", spawn="sparse", spawn_spacing=5.0)
+    with pytest.raises(ConfigError, match="'paper' lists fixed `positions`.*env.spawn_spacing"):  # not a silent no-op
+        make_env(scenario="bottleneck", spawn="paper", spawn_spacing=7.0)
 
 
 def test_a_layout_too_small_for_the_agents_is_refused_with_the_fixes(make_env):
@@ -73,7 +75,7 @@ def test_configs_saved_before_layouts_mean_the_sparse_layout():
     saved = TrainConfig(env=EnvConfig(scenario="merge")).to_dict()
     del saved["env"]["spawn"]
     assert TrainConfig.from_saved(saved).env.spawn == "sparse"
-    committed = json.loads(open(scenario_dir("bottleneck").parents[1] / "checkpoints" / "bottleneck-macad-s0" / "config.json").read())
+    committed = json.loads(open(scenario_dir("bottleneck").parents[1] / "checkpoints" / "bottleneck-macad-sparse-s0" / "config.json").read())
     assert TrainConfig.from_saved(committed).validate().env.spawn == "sparse"
 
 
@@ -170,3 +172,12 @@ def test_the_layout_picture_draws_one_panel_per_layout_and_refuses_an_unknown_on
     assert not list(tmp_path.glob("*.partial*"))
     assert main(["plot", "layouts", "--scenario", "merge", "--layouts", "nosuch", "--out", str(tmp_path / "x.png")]) != 0
     assert "nosuch" in capsys.readouterr().err and not (tmp_path / "x.png").exists()
+
+
+def test_trained_layout_of_the_committed_runs_before_and_after_the_default_changed():
+    from sumo_svo.learned import trained_layout
+
+    root = scenario_dir("bottleneck").parents[1] / "checkpoints"
+    assert trained_layout(root / "bottleneck-truesvo-sparse-s0" / "best.pt")["spawn"] == "sparse"  # saved before layouts
+    assert trained_layout(root / "bottleneck-macad-s0" / "best.pt") == {"spawn": "paper", "spawn_length": None, "spawn_spacing": None}
+    assert load_scenario("bottleneck").default_layout == "paper" and load_scenario("merge").default_layout == "sparse"

@@ -186,7 +186,8 @@ def test_reuse_recognises_an_evaluation_already_written(tmp_path):
     from sumo_svo.config import EnvConfig
     from sumo_svo.voi import already_evaluated
 
-    cfg = EnvConfig(scenario="bottleneck", n_agents=20).validate()  # as voi validates it
+    cfg = EnvConfig(scenario="bottleneck", n_agents=20, spawn="sparse").validate()  # as voi validates it; a metadata
+    # line written before layouts means the layout of that time, sparse (the bottleneck's default since is paper)
     ck = tmp_path / "best.pt"
     ck.write_bytes(b"weights")
     legacy = cfg.to_dict()
