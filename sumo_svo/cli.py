@@ -93,18 +93,13 @@ def _default_spawn(args: argparse.Namespace, trained: str | None) -> dict:
     """Without `--set spawn...=`, a checkpoint runs where it was trained to start: its spawn layout and
     density knobs (configs saved before named layouts: the layout of that time), on its own scenario.
     Returns what the metadata records."""
-    from .checkpoint import read_manifest
     from .config import EnvConfig
 
-    given = {s.split("=", 1)[0].strip().removeprefix("env.") for s in getattr(args, "set", [])}
-    if given & set(SPAWN_FIELDS):
+    if _given_keys(args) & set(SPAWN_FIELDS):
         return {}
     if trained is None or (args.scenario is not None and not _same_scenario(args.scenario, trained)):
         return {}
-    config = read_manifest(Path(args.checkpoint)).get("config") or {}
-    env = config.get("env", config) if isinstance(config, dict) else {}
-    if not isinstance(env, dict):
-        return {}
+    env = _saved_env(args.checkpoint)
     saved = EnvConfig.from_saved({k: v for k, v in env.items() if k in ("scenario", *SPAWN_FIELDS)} | {"scenario": trained})
     if not saved.spawn:
         return {}
@@ -113,17 +108,26 @@ def _default_spawn(args: argparse.Namespace, trained: str | None) -> dict:
     return {"trained_spawn": fields}
 
 
+def _given_keys(args: argparse.Namespace) -> set[str]:
+    """The EnvConfig fields the command's `--set` items name (without their `env.` prefix)."""
+    return {s.split("=", 1)[0].strip().removeprefix("env.") for s in getattr(args, "set", [])}
+
+
+def _saved_env(checkpoint: str) -> dict:
+    """The environment section of a checkpoint's saved config, as saved ({} when there is none)."""
+    from .checkpoint import read_manifest
+
+    config = read_manifest(Path(checkpoint)).get("config") or {}
+    env = config.get("env", config) if isinstance(config, dict) else {}
+    return env if isinstance(env, dict) else {}
+
+
 def _default_control(args: argparse.Namespace) -> dict:
     """Without `--set vehicle.control=`, a checkpoint drives the vehicle it was trained to drive (its action
     mapping; configs saved before the option: "pid"). Returns what the metadata records."""
-    from .checkpoint import read_manifest
-
-    given = {s.split("=", 1)[0].strip().removeprefix("env.") for s in getattr(args, "set", [])}
-    if "vehicle.control" in given or not Path(args.checkpoint).with_suffix(".json").exists():
+    if "vehicle.control" in _given_keys(args) or not Path(args.checkpoint).with_suffix(".json").exists():
         return {}  # (a missing checkpoint is reported where it is loaded)
-    config = read_manifest(Path(args.checkpoint)).get("config") or {}
-    env = config.get("env", config) if isinstance(config, dict) else {}
-    vehicle = env.get("vehicle") if isinstance(env, dict) else None
+    vehicle = _saved_env(args.checkpoint).get("vehicle")
     control = vehicle.get("control", "pid") if isinstance(vehicle, dict) else "pid"
     if control == "pid":
         return {}
