@@ -14,7 +14,9 @@ What holds whatever the backend:
   is not retried (its run resumes from its checkpoint);
 - a first Ctrl-C in the caller starts nothing new and waits for the running tasks (a training saves a
   checkpoint and stops: the local workers share the terminal's signal; Ray tasks are cancelled), a
-  second one abandons them.
+  second one abandons them. SIGTERM to the caller (`kill PID`, or `kill -- -PGID` of its process group)
+  is a first Ctrl-C that the caller also passes on to its local workers: they save, report stopped, and
+  the caller says so (a worker whose caller is gone exits quietly).
 
 Imports nothing of the package but errors: the experiment runner, `eval --workers` and the recognition
 collection all build on it.
@@ -23,7 +25,9 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import sys
+import threading
 import traceback
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
@@ -38,6 +42,28 @@ ATTEMPTS = 2
 
 class TaskStopped(Exception):
     """Raised by a task that stopped on request after saving its state: resumable, not a failure."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM in the caller of `Pool.run`, raised where a Ctrl-C would be."""
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """While the pool runs in the main thread, SIGTERM raises `Terminated` (a KeyboardInterrupt) instead of
+    killing the caller before its workers have saved and reported."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handle(signum, frame):
+        raise Terminated
+
+    old = signal.signal(signal.SIGTERM, handle)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 @dataclass(frozen=True)
@@ -119,8 +145,9 @@ class Pool:
     def _wait(self) -> tuple[Task, str, Any]:
         raise NotImplementedError
 
-    def _interrupt(self) -> None:
-        """First Ctrl-C: ask the running tasks to stop (local workers already received the signal)."""
+    def _interrupt(self, terminated: bool = False) -> None:
+        """First Ctrl-C (or SIGTERM, `terminated`): ask the running tasks to stop (local workers already
+        received a terminal's Ctrl-C)."""
 
     def _abandon(self) -> None:
         """Second Ctrl-C: end the running tasks now."""
@@ -144,6 +171,8 @@ class Pool:
         tries: dict[str, int] = {}
         running = 0
         stopping = False
+        guard = _sigterm_as_interrupt()
+        guard.__enter__()
         try:
             while True:
                 while not stopping and running < self.workers:
@@ -157,13 +186,14 @@ class Pool:
                     return
                 try:
                     task, status, value = self._wait()
-                except KeyboardInterrupt:
-                    if stopping:
+                except KeyboardInterrupt as exc:
+                    if stopping and not isinstance(exc, Terminated):
                         raise
+                    if not stopping:
+                        print(f"[pool] {'terminated' if isinstance(exc, Terminated) else 'interrupted'}: waiting for "
+                              f"the {running} running task(s) to stop (Ctrl-C again abandons them)", file=sys.stderr, flush=True)
                     stopping = True
-                    print(f"[pool] interrupted: waiting for the {running} running task(s) to stop (Ctrl-C again "
-                          "abandons them)", file=sys.stderr, flush=True)
-                    self._interrupt()
+                    self._interrupt(terminated=isinstance(exc, Terminated))
                     continue
                 running -= 1
                 if status == "failed" and tries[task.name] < ATTEMPTS and not stopping:
@@ -177,6 +207,7 @@ class Pool:
                 if outcome.ok and then is not None and not stopping:
                     waiting.extendleft(reversed(then(outcome) or []))
         finally:
+            guard.__exit__(None, None, None)
             if running:
                 self._abandon()
 
@@ -197,7 +228,11 @@ def _worker_main(conn) -> None:
             return
         if task is None:
             return
-        conn.send(execute(task))
+        result = execute(task)
+        try:
+            conn.send(result)
+        except (BrokenPipeError, ConnectionResetError):
+            return  # the caller is gone (killed): the task's own state (checkpoints) is what remains
         if task.fresh:
             return
 
@@ -261,6 +296,12 @@ class LocalPool(Pool):
             self._idle.append((proc, conn))
         return task, status, value
 
+    def _interrupt(self, terminated: bool = False) -> None:
+        if terminated:  # unlike a terminal's Ctrl-C, a SIGTERM reached the caller alone: pass it on
+            for proc, _ in self._busy.values():
+                with contextlib.suppress(OSError):
+                    os.kill(proc.pid, signal.SIGTERM)
+
     def _abandon(self) -> None:
         for conn, (proc, _) in list(self._busy.items()):
             proc.terminate()
@@ -317,7 +358,7 @@ class RayPool(Pool):
             return task, "failed", f"{type(exc).__name__}: {exc}"
         return task, status, value
 
-    def _interrupt(self) -> None:
+    def _interrupt(self, terminated: bool = False) -> None:
         for ref in self._refs:
             self._ray.cancel(ref)  # a KeyboardInterrupt in the task: a training saves and stops
 

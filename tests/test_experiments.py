@@ -73,6 +73,44 @@ def test_the_local_pool_runs_follow_ups_retries_a_failure_once_and_names_it(tmp_
     assert (stopped.status, stopped.attempts) == ("stopped", 1)
 
 
+def saving_task(folder: str) -> None:
+    """A pool task shaped like a training: on SIGTERM it saves, then stops (resumable)."""
+    import signal
+    import time
+
+    from sumo_svo.pool import TaskStopped
+
+    asked = []
+    signal.signal(signal.SIGTERM, lambda *_: asked.append(1))
+    Path(folder, "started").write_text("")
+    deadline = time.monotonic() + 60
+    while not asked and time.monotonic() < deadline:
+        time.sleep(0.01)
+    Path(folder, "saved").write_text(str(len(asked)))
+    raise TaskStopped("saved")
+
+
+def test_sigterm_to_the_caller_stops_the_local_workers_after_they_save(tmp_path):
+    """`kill PID` of a sweep: the caller passes SIGTERM on to its workers, waits for them and reports them
+    stopped (before, the caller died at once and its workers' answers hit a broken pipe)."""
+    import signal
+    import threading
+    import time
+
+    def kill_when_started():
+        while not (tmp_path / "started").exists():
+            time.sleep(0.01)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    before = signal.getsignal(signal.SIGTERM)
+    threading.Thread(target=kill_when_started, daemon=True).start()
+    with LocalPool(1) as pool:
+        outcomes = list(pool.run([Task("train", saving_task, (str(tmp_path),)), Task("next", math.sqrt, (4.0,))]))
+    assert [(o.task.name, o.status, o.attempts) for o in outcomes] == [("train", "stopped", 1)]  # nothing new starts
+    assert (tmp_path / "saved").read_text() == "1"  # it got the signal and saved
+    assert signal.getsignal(signal.SIGTERM) is before  # the caller's own handling is back
+
+
 def test_the_ray_pool_gives_the_local_pools_outcomes(tmp_path, local_ray):
     with make_pool(2, local_ray) as pool:
         assert type(pool).__name__ == "RayPool"
