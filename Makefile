@@ -88,7 +88,7 @@ check-checkpoint:
 
 # Over training seeds (issue: every claim over more than one training seed): `sumo-svo sweep` of one scenario.
 SEEDS ?= 0 1 2
-EVAL_SEED ?= 0
+EVAL_SEED ?= 100000
 SVO ?= random
 JOBS ?= 2
 SEED_METHODS ?= truesvo macad
@@ -117,7 +117,7 @@ recog: $(STAMP)  ## stage 2 on SCENARIO from DECISION: collect SAMPLES, train th
 	$(VENV)/bin/sumo-svo collect --checkpoint $(DECISION) --scenario $(SCENARIO) --samples $(SAMPLES) --workers $(WORKERS) --out data/$(SCENARIO)
 	for v in full wo-map wo-attention; do \
 	  $(VENV)/bin/sumo-svo train-recog --data data/$(SCENARIO) --variant $$v --updates $(RECOG_UPDATES) --out $(RECOG_OUT)-$$v --resume || exit 1; done
-	$(VENV)/bin/sumo-svo voi --checkpoint $(DECISION) --scenario $(SCENARIO) --episodes $(EPISODES) --agents 20 --seed $(SEED) \
+	$(VENV)/bin/sumo-svo voi --checkpoint $(DECISION) --scenario $(SCENARIO) --episodes $(EPISODES) --agents 20 --seed $(EVAL_SEED) \
 	  --sources true recog:$(RECOG_OUT)-full/best.pt recog-mean:$(RECOG_OUT)-full/best.pt constant:0.5 noise none --reuse --out $(RECOG_OUT)-voi
 
 recog-bottleneck:  ## `make recog` on the bottleneck (DECISION=... to start from another decision checkpoint)

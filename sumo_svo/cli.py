@@ -697,7 +697,7 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--steps", type=int, help="training budget in decisions (default 100,000)")
     p.add_argument("--svo", type=parse_svo, help="training and evaluation SVOs: random (default) or choice:a,b,...")
     p.add_argument("--episodes", type=int, help="paired evaluation episodes per run (default 200)")
-    p.add_argument("--eval-seed", type=int, help="evaluation episode k uses seed EVAL_SEED + k (default 0)")
+    p.add_argument("--eval-seed", type=int, help="evaluation episode k uses seed EVAL_SEED + k (default 100000: held out from every training episode)")
     p.add_argument("--agents", type=int, help="agents per evaluation episode (default 20)")
     p.add_argument("--reference", help="the tables' reference method (default: the last method)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",

@@ -219,3 +219,24 @@ def test_a_recognition_network_refuses_agents_that_move_under_another_control(ma
     env.reset(seed=0)
     with pytest.raises(ConfigError, match="control 'pid'.*'direct'"):
         parse_source(f"recog:{path}").estimate(env, np.arange(4))
+
+
+@pytest.mark.sumo
+def test_a_recognition_network_refuses_the_episodes_of_its_own_dataset(make_env):
+    """Recog is evaluated on held-out episodes only: the committed bottleneck network's dataset was collected
+    from seeds 0..289, so an episode with one of those seeds is refused; seed 100000 is estimated."""
+    from sumo_svo.recognition import source as _recog  # noqa: F401 (registers recog:PATH)
+    from sumo_svo.svo_sources import parse_source
+
+    path = ROOT / "checkpoints" / "recog-bottleneck-full" / "best.pt"
+    env = make_env(scenario="bottleneck", n_agents=4)
+    src = parse_source(f"recog:{path}")
+    for seed in (0, 289):
+        env.reset(seed=seed)
+        src.reset(seed)
+        with pytest.raises(ConfigError, match=rf"episode seed {seed} is one of the 290 episodes \(seeds 0..289\).*--seed"):
+            src.estimate(env, np.arange(4))
+    for seed in (290, 100000):
+        env.reset(seed=seed)
+        src.reset(seed)
+        assert src.estimate(env, np.arange(4)).shape == (4, env.cfg.observation.max_vehicles)

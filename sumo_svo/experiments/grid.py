@@ -10,7 +10,7 @@ A grid file (every key optional; the command line overrides it):
     steps = 100000           # training budget in decisions
     svo = "random"           # or "choice:0,1"
     episodes = 200           # paired evaluation episodes of each best.pt, from eval_seed
-    eval_seed = 0
+    eval_seed = 100000       # held out: training episode k of a seed-s run is reset with seed s + k
     reference = "macad"      # the tables' reference method (default: the last method)
     train = true             # false: evaluate what exists (run folders, committed runs), train nothing
 
@@ -71,7 +71,9 @@ class Grid:
     steps: int = 100_000
     svo: str = "random"
     episodes: int = 200
-    eval_seed: int = 0
+    eval_seed: int = 100_000
+    """Evaluation episode k is reset with seed eval_seed + k: held out from the training episodes (seed s + k
+    of a seed-s run, a few thousand at most) and from the recognition datasets (0 up)."""
     reference: str | None = None
     """The tables' reference method (None: the last of `methods`)."""
     agents: int = 20

@@ -7,6 +7,10 @@ of the unchanged decision policy (the ego keeps its own true SVO: the method dec
 `recog-mean:PATH` (beyond the paper) accumulates evidence over the episode: for each observer and target
 agent, the running mean of all estimates so far replaces the current one.
 
+Evaluation episodes must be held out from the network's dataset: an episode reset with a seed among those
+the dataset was collected from (seeds `seed .. seed + episodes - 1` of its manifest, on the same scenario)
+is refused, since the network has seen it (or its validation share has selected it).
+
 The source also measures the recognition error as the paper defines it: at each step, the mean of
 |phi_hat - phi| over all valid (observer, target) pairs of that step (of the estimates fed to the
 policy); per episode, the mean of the per-step means (`episode_metrics`), and per step (`step_rows`).
@@ -62,6 +66,7 @@ class RecognitionSource:
             self._scenario = env.scenario.name
 
     def reset(self, seed: int | None) -> None:
+        self._seed = seed
         self._sum = self._count = None
         self.steps: list[tuple[int, float, int]] = []  # (step, mean |error|, pairs)
 
@@ -69,10 +74,22 @@ class RecognitionSource:
     def estimate(self, env, rows: np.ndarray) -> np.ndarray:
         """(n, V) current-window estimates for the live agents `rows`."""
         self._ensure(env)
+        self._refuse_seen_episode()
         obs = env.obs
         batch = observation_tensors(obs, self.device, rows, vehicles=recognition_view(obs["vehicles"][rows]))
         batch["own_svo"] = torch.as_tensor(env.svo[rows], device=self.device).float()
         return self.net(batch).cpu().numpy().astype(np.float32)
+
+    def _refuse_seen_episode(self) -> None:
+        data = self.manifest.get("dataset") or {}
+        if self._seed is None or "seed" not in data or "episodes" not in data:
+            return
+        first, count = int(data["seed"]), int(data["episodes"])
+        if first <= int(self._seed) < first + count:
+            raise ConfigError(
+                f"episode seed {self._seed} is one of the {count} episodes (seeds {first}..{first + count - 1}) that "
+                f"{self.path}'s dataset was collected from: its estimates there are not held out. Evaluate on other "
+                f"seeds (--seed, e.g. 100000, the suite's evaluation seeds)")
 
     def fill(self, svo_in: np.ndarray, obs: dict[str, np.ndarray], rows: np.ndarray, env) -> None:
         if env is None or rows is None:
