@@ -78,10 +78,10 @@ train-merge: $(STAMP)  ## the same on the merge scenario
 	$(VENV)/bin/sumo-svo train --scenario merge --method $(METHOD) --seed $(SEED) --steps $(STEPS) --out runs/merge-$(METHOD)-s$(SEED) --resume $(ARGS)
 
 eval: $(STAMP) check-checkpoint  ## evaluate CHECKPOINT (runs/SCENARIO-METHOD-sSEED/best.pt if trained here, else the committed checkpoints/SCENARIO-METHOD-sSEED/best.pt) on its scenario: EPISODES episodes at 20 agents -> EVAL_DIR/eval-EPISODES.csv
-	$(VENV)/bin/sumo-svo eval --checkpoint $(CHECKPOINT) --episodes $(EPISODES) --agents 20 --seed $(SEED) --csv $(EVAL_DIR)/eval-$(EPISODES).csv $(ARGS)
+	$(VENV)/bin/sumo-svo eval --checkpoint $(CHECKPOINT) --episodes $(EPISODES) --agents 20 --seed $(EVAL_SEED) --csv $(EVAL_DIR)/eval-$(EPISODES).csv $(ARGS)
 
 voi: $(STAMP) check-checkpoint  ## value of SVO information of CHECKPOINT (as for eval): true vs constant:0.5, noise, none on the same EPISODES seeds -> EVAL_DIR/voi/
-	$(VENV)/bin/sumo-svo voi --checkpoint $(CHECKPOINT) --episodes $(EPISODES) --agents 20 --seed $(SEED) --out $(EVAL_DIR)/voi $(ARGS)
+	$(VENV)/bin/sumo-svo voi --checkpoint $(CHECKPOINT) --episodes $(EPISODES) --agents 20 --seed $(EVAL_SEED) --out $(EVAL_DIR)/voi $(ARGS)
 
 check-checkpoint:
 	@test -f "$(CHECKPOINT)" || { echo "make: no checkpoint $(CHECKPOINT): train it (make train-$(SCENARIO) METHOD=$(METHOD) SEED=$(SEED)) or pass CHECKPOINT=path/best.pt (committed ones: ls checkpoints/)" >&2; exit 2; }
