@@ -37,7 +37,10 @@ def main() -> None:
     env = SVOEnv(TrainConfig().env)
     try:
         for method in ("macad", "copo"):
-            cfg = TrainConfig(method=method).validate()
+            from sumo_svo.config import apply_overrides
+            from sumo_svo.methods import training_env_settings
+
+            cfg = apply_overrides(TrainConfig(method=method), training_env_settings(get_method(method), "bottleneck")).validate()
             cfg.sac.batch_size = args.batch
             learner = build_learner(get_method(method), cfg, env.features.static_table(), torch.device("cpu"))
             buf = ReplayBuffer(20_000, cfg.env.observation, method, learner.transition_fields)

@@ -21,7 +21,7 @@ from sumo_svo.config import EnvConfig
 from sumo_svo.env import SVOEnv
 from sumo_svo.evaluate import run_episode
 from sumo_svo.features import AGENT
-from sumo_svo.learned import LearnedPolicy, load_policy
+from sumo_svo.learned import load_learned
 
 
 def main() -> None:
@@ -39,8 +39,8 @@ def main() -> None:
     env = SVOEnv(EnvConfig(scenario=args.scenario, n_agents=20, svo=args.svo, **trained_layout(args.checkpoint)))
     ego_g, nbr_g, nbr_sum, known_g = [], [], [], []
     try:
-        net, cfg = load_policy(args.checkpoint, "cpu", env)
-        policy = LearnedPolicy(net, cfg.method)
+        policy, cfg, _ = load_learned(args.checkpoint, env)  # with the ego input it records (CoPO's coordination factor)
+        net = policy.policy
 
         def probe(e, result) -> None:
             rows, obs = policy.inputs(e)

@@ -26,7 +26,7 @@ from sumo_svo.config import EnvConfig
 from sumo_svo.env import SVOEnv
 from sumo_svo.evaluate import run_episode
 from sumo_svo.features import recognition_view
-from sumo_svo.learned import LearnedPolicy, load_policy
+from sumo_svo.learned import load_learned
 from sumo_svo.stats import bootstrap_mean
 
 HORIZONS = (4, 8)  # decisions ahead (1 s, 2 s at 0.25 s)
@@ -39,8 +39,8 @@ def collect(checkpoint: str, scenario: str, episodes: int, seed: int, stride: in
     env = SVOEnv(EnvConfig(scenario=scenario, n_agents=20, svo=svo, **trained_layout(checkpoint)))
     feats, svo, targets, episode_of = [], [], [], []
     try:
-        net, cfg = load_policy(checkpoint, "cpu", env)
-        policy = LearnedPolicy(net, cfg.method)
+        policy, cfg, _ = load_learned(checkpoint, env)  # with the ego input it records (CoPO's coordination factor)
+        net = policy.policy
         for k in range(episodes):
             obs_t, poses_t, active_t = [], [], []
 

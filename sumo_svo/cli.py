@@ -57,7 +57,9 @@ def add_env_args(p: argparse.ArgumentParser, set_help: str = ENV_SET_HELP, from_
     else:
         p.add_argument("--scenario", default="bottleneck", help="built-in name (bottleneck, merge) or a scenario folder")
     p.add_argument("--agents", type=int, default=20, help="agents per episode; 0 draws 8-20 per episode as in training")
-    p.add_argument("--svo", type=parse_svo, default="random", help="'random' (phi ~ U[0,1] per agent), 'fixed:PHI' (every agent), or 'choice:a,b,...' (each agent one of the values)")
+    p.add_argument("--svo", type=parse_svo, help="'random' (phi ~ U[0,1] per agent; the default), 'fixed:PHI' (every "
+                   "agent), or 'choice:a,b,...' (each agent one of the values); a checkpoint of a method whose SVO is part "
+                   "of it (copo-fixed) runs by default under the distribution it was trained with")
     p.add_argument("--background", type=float, default=0.0, help="SUMO background vehicles per hour and route (0 = none)")
     p.add_argument("--gui", action="store_true", help="watch in sumo-gui (through traci; needs a display)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help=set_help)
@@ -70,7 +72,7 @@ def checkpoint_scenario(args: argparse.Namespace, command: str) -> dict:
     from .checkpoint import trained_scenario
 
     trained = trained_scenario(Path(args.checkpoint))
-    spawn = _default_spawn(args, trained) | _default_control(args)
+    spawn = _default_spawn(args, trained) | _default_control(args) | (_default_svo(args) if command != "shared-svo" else {})
     if args.scenario is None:
         if trained is None:
             raise ConfigError(f"sumo-svo {command}: {args.checkpoint} names no training scenario in its manifest or "
@@ -135,6 +137,34 @@ def _default_control(args: argparse.Namespace) -> dict:
     return {"trained_control": control}
 
 
+def _default_svo(args: argparse.Namespace) -> dict:
+    """Without `--svo` or `--set svo=`/`svo_redraw=`, a checkpoint of a method whose own SVO distribution is part
+    of the method (its registry entry sets `svo`: copo-fixed, N(0.8, 0.05) or N(0.5, 0.05) redrawn every
+    decision) is evaluated under the distribution it was trained with, as its in-training evaluations were:
+    its policy's one SVO input would otherwise be off its training distribution. Every other method runs
+    on `--svo`'s default (random). Returns what the metadata records."""
+    from .checkpoint import read_manifest
+    from .methods import get_method
+
+    if getattr(args, "svo", None) is not None or _given_keys(args) & {"svo", "svo_redraw"}:
+        return {}
+    if not Path(args.checkpoint).with_suffix(".json").exists():
+        return {}
+    manifest = read_manifest(Path(args.checkpoint))
+    name = manifest.get("method") or (manifest.get("config") or {}).get("method")
+    try:
+        method = get_method(name)
+    except ConfigError:
+        return {}
+    declared = {s.split("=", 1)[0] for group in (method.env_settings or {}).values() for s in group}
+    if "svo" not in declared:
+        return {}
+    env = _saved_env(args.checkpoint)
+    fields = {"svo": env.get("svo", "random"), "svo_redraw": bool(env.get("svo_redraw", False))}
+    args.set = [*args.set, f"svo={fields['svo']}", f"svo_redraw={str(fields['svo_redraw']).lower()}"]
+    return {"trained_svo": fields}
+
+
 def _same_scenario(a: str, b: str) -> bool:
     from .networks import scenario_dir
 
@@ -145,7 +175,8 @@ def _same_scenario(a: str, b: str) -> bool:
 
 
 def env_config(args: argparse.Namespace) -> EnvConfig:
-    cfg = EnvConfig(scenario=args.scenario, n_agents=args.agents or None, svo=args.svo, background_rate=args.background, gui=args.gui)
+    cfg = EnvConfig(scenario=args.scenario, n_agents=args.agents or None, svo=args.svo or "random",
+                    background_rate=args.background, gui=args.gui)
     return apply_overrides(cfg, args.set).validate()
 
 
@@ -223,7 +254,8 @@ def train_config(args: argparse.Namespace):
     from .config import ModelConfig, TrainConfig
 
     cfg = TrainConfig(method=args.method, seed=args.seed)
-    cfg.env = EnvConfig(scenario=args.scenario, n_agents=args.agents or None, svo=args.svo, background_rate=args.background, gui=args.gui)
+    cfg.env = EnvConfig(scenario=args.scenario, n_agents=args.agents or None, svo=args.svo or "random",
+                        background_rate=args.background, gui=args.gui)
     cfg.model = ModelConfig.preset(args.model)
     if args.steps is not None:
         cfg.total_steps = args.steps

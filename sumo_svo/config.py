@@ -635,10 +635,12 @@ class CoPOConfig:
 
     lcf_lr: float = 1e-4
     """Adam learning rate of the LCF distribution's parameters (the original's)."""
-    lcf_update_every: int = 100
-    """SAC updates per LCF step, whose meta-gradients it averages. The original steps the LCF once per PPO
-    iteration (hundreds in a run); one step per update would be 10^5 Adam steps of about lr each, enough to
-    drive mu to a bound on a weak but consistent signal."""
+    lcf_update_every: int = 10
+    """SAC updates per LCF step, whose meta-gradients it averages. Adam moves p0 by about lr per step whatever
+    the gradient's size, so a 100k-update run takes 10^4 steps and p0 can travel about 1 (mu up to
+    tanh(1) = 0.76): the order of the original, which takes 5 passes of minibatch steps over each PPO
+    iteration's batch (`svo_num_iters`, several thousand iterations). At 100 (before 2026-12-17) mu could not
+    leave +-0.1 in a run; at 1 it could travel 10 on any consistent signal, however weak."""
     lcf_init_mu: float = 0.0
     """Initial mean of the LCF distribution, in (-1, 1) (mu = tanh(p0); the original starts at 0, selfish)."""
     lcf_init_sigma: float = 0.1

@@ -85,7 +85,7 @@ register(Method(
     "original), Q on the global mean; the actor follows cos Q_ego + sin Q_nei, (mu, sigma) follow the global "
     "objective's meta-gradient (rl/copo.py, docs/copo.md)",
     ego_svo=False, training_source="none", reward=lambda t: t["own"], learner="sumo_svo.rl.copo:CoPO",
-    env_settings={"*": ("reward.no_neighbour=zero",)}))
+    env_settings={"*": ("reward.no_neighbour=zero", "reward.include_self=false")}))
 
 
 def training_env_settings(method: Method, scenario: str) -> list[str]:

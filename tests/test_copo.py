@@ -128,8 +128,26 @@ def test_the_ego_input_draws_per_episode_and_fills_the_ego_slot():
 def test_copo_is_registered_with_the_originals_neighbour_rule():
     m = get_method("copo")
     assert not m.ego_svo and m.training_source == "none" and m.learner == "sumo_svo.rl.copo:CoPO"
-    assert training_env_settings(m, "bottleneck") == ["env.reward.no_neighbour=zero"]
-    assert training_env_settings(m, "some/new-scenario") == ["env.reward.no_neighbour=zero"]
+    pinned = ["env.reward.no_neighbour=zero", "env.reward.include_self=false"]
+    assert training_env_settings(m, "bottleneck") == pinned and training_env_settings(m, "some/new-scenario") == pinned
+
+
+def test_copo_refuses_a_neighbour_rule_other_than_the_originals():
+    """r^N is the mean reward of the *other* agents within d, 0 with none: a config that would feed the
+    neighbour critic the ego's own reward (no_neighbour=self, or include_self) is refused, naming the fix."""
+    from tests.test_learner import tiny
+
+    from sumo_svo.config import apply_overrides
+    from sumo_svo.features import FeatureBuilder
+    from sumo_svo.rl.learner import build_learner
+    from sumo_svo.scenario import load_scenario
+
+    table = None
+    for bad in (["env.reward.no_neighbour=self"], ["env.reward.no_neighbour=zero", "env.reward.include_self=true"]):
+        cfg = apply_overrides(tiny("copo", 1), bad).validate()
+        table = table or FeatureBuilder(load_scenario("bottleneck"), cfg.env.observation, cfg.env.vehicle).static_table()
+        with pytest.raises(ConfigError, match="no_neighbour=zero.*include_self=false.*--method copo"):
+            build_learner(get_method("copo"), cfg, table, torch.device("cpu"))
 
 
 @pytest.mark.sumo
@@ -140,8 +158,10 @@ def test_copo_trains_records_its_lcf_and_resumes_exactly(tmp_path):
     from sumo_svo.env import SVOEnv
     from sumo_svo.rl.trainer import Trainer
 
+    from sumo_svo.config import apply_overrides
+
     def cfg(steps):
-        c = tiny("copo", steps)
+        c = apply_overrides(tiny("copo", steps), training_env_settings(get_method("copo"), "bottleneck"))
         c.copo.lcf_update_every = 5  # several LCF steps within the tiny budget
         return c
 

@@ -81,3 +81,16 @@ def test_copo_fixed_trains_past_its_first_updates(tmp_path):
 
     saved = json.loads((tmp_path / "r" / "config.json").read_text())
     assert saved["method"] == "copo-fixed" and saved["env"]["svo"] == "normal:0.8,0.05" and saved["env"]["svo_redraw"]
+
+    # Evaluation runs it under the SVO distribution it was trained with (its one SVO input), unless told.
+    from sumo_svo.cli import main
+    from sumo_svo.metrics import read_metadata
+
+    base = ["eval", "--checkpoint", str(tmp_path / "r" / "final.pt"), "--episodes", "1", "--agents", "4", "--set", "horizon=5"]
+    assert main([*base, "--csv", str(tmp_path / "own.csv")]) == 0
+    meta = read_metadata(tmp_path / "own.csv")
+    assert meta["config"]["svo"] == "normal:0.8,0.05" and meta["config"]["svo_redraw"] is True
+    assert meta["trained_svo"] == {"svo": "normal:0.8,0.05", "svo_redraw": True}
+    assert main([*base, "--svo", "random", "--csv", str(tmp_path / "random.csv")]) == 0
+    meta = read_metadata(tmp_path / "random.csv")
+    assert meta["config"]["svo"] == "random" and meta["config"]["svo_redraw"] is False and "trained_svo" not in meta

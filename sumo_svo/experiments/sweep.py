@@ -126,7 +126,10 @@ def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers:
             continue
         sources = run_sources(run)
         voi = folder / "voi"
-        argv = ["voi", "--checkpoint", str(source / "best.pt"), "--scenario", run.scenario, "--svo", grid.svo,
+        # --svo only when the grid names one: under the default (random) a method whose own SVO distribution is
+        # part of it (copo-fixed) is evaluated under that distribution (cli._default_svo), the others on random.
+        svo = ["--svo", grid.svo] if grid.svo != "random" else []
+        argv = ["voi", "--checkpoint", str(source / "best.pt"), "--scenario", run.scenario, *svo,
                 "--episodes", str(grid.episodes), "--agents", str(grid.agents), "--seed", str(grid.eval_seed),
                 "--sources", *sources, "--reuse", "--out", str(voi), "--quiet", "--resamples", str(resamples)]
         # The recipe's environment settings hold for its evaluation too (the spawn layout, density, horizon, ...).

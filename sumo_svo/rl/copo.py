@@ -28,7 +28,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ..config import TrainConfig
+from ..config import ConfigError, TrainConfig
+from ..errors import IncompatibleCheckpointError
 from ..nn.decision import DecisionPolicy, QHead
 from .sac import SAC
 
@@ -89,6 +90,12 @@ class CoPO(SAC):
     transition_fields = {"lcf_eps": np.float32}
 
     def __init__(self, cfg: TrainConfig, static_table: dict[str, np.ndarray], device: torch.device):
+        rew = cfg.env.reward
+        if rew.no_neighbour != "zero" or rew.include_self:
+            raise ConfigError(f"copo learns the neighbour reward as the original defines it, the mean reward of the other "
+                              f"agents within d and 0 with none: it needs env.reward.no_neighbour=zero (got "
+                              f"{rew.no_neighbour!r}) and env.reward.include_self=false (got {rew.include_self}); "
+                              "`sumo-svo train --method copo` sets both (methods.training_env_settings)")
         super().__init__(cfg, static_table, device)
         d, hidden = self.policy.critic.encoder.d_model, cfg.model.head_hidden
         self.heads = nn.ModuleDict({"qn": QHead(d, hidden), "qg": QHead(d, hidden)}).to(device)
@@ -194,6 +201,11 @@ class CoPO(SAC):
                                        "lcf_grads": [g.clone() for g in self._lcf_grads], "lcf_count": self._lcf_count}
 
     def load_state_dict(self, state: dict, policy_only: bool = False) -> None:
+        missing = [k for k in ("heads", "target_heads", "lcf", *(() if policy_only else ("lcf_opt", "lcf_grads", "lcf_count")))
+                   if k not in state]
+        if missing:
+            raise IncompatibleCheckpointError(f"this CoPO checkpoint lacks {', '.join(missing)} (saved by an earlier version "
+                                              "of the learner): train the run anew (--force)")
         super().load_state_dict(state, policy_only)
         self.heads.load_state_dict(state["heads"])
         self.target_heads.load_state_dict(state["target_heads"])
