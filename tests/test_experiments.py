@@ -255,3 +255,15 @@ def test_scripts_seeds_is_the_sweep_under_its_old_options(capsys):
     assert seeds.main(["--scenario", "merge", "--seeds", "0", "--methods", "macad", "--dry-run"]) == 0
     out = capsys.readouterr().out
     assert "merge-macad-s0 evaluation: sumo-svo voi --checkpoint" in out  # the committed run of the same recipe, evaluated
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "grids").glob("*.toml")), ids=lambda p: p.name)
+def test_every_committed_grid_file_is_valid(path):
+    """The grids the README and RESULTS cite load and validate (the suite file has its own reader)."""
+    if path.name == "reproduce.toml":
+        from sumo_svo.experiments.reproduce import Suite
+
+        assert Suite.from_toml(path).validate().table1.eval_seed == 100000
+        return
+    grid = Grid.from_toml(path).validate()
+    assert grid.runs() and grid.eval_seed >= 50000  # held out from every training episode
