@@ -438,6 +438,8 @@ def cmd_table(args: argparse.Namespace) -> int:
         text = tables.peak_table(args.csv, args.labels, args.best_min_speed)
     elif kind == "by-svo":
         text = tables.svo_table(args.csv, args.bins)
+    elif kind == "by-svo-paired":
+        text = tables.paired_svo_table(args.pairs, tuple(args.labels), args.bins, tuple(args.metrics), args.resamples)
     elif kind == "voi":
         text = voi.voi_summary(args.reports)
     elif kind == "shared-svo":
@@ -528,6 +530,14 @@ def add_analysis_parsers(sub) -> None:
     p = kind("by-svo", "per-agent CSVs (--agents-csv): success, off-road, speed per SVO bin")
     p.add_argument("csv", nargs="+", metavar="AGENTS_CSV")
     p.add_argument("--bins", type=int, default=5, help="equal SVO bins over [0, 1]")
+    p = kind("by-svo-paired", "two per-agent CSVs of the same episodes (e.g. a voi folder's agents-true.csv and "
+                              "agents-noise.csv): per own-SVO bin, both sides and their paired difference with a 95 %% "
+                              "interval (over seeds and episodes with one pair per training seed)")
+    p.add_argument("pairs", nargs="+", metavar="A_CSV,B_CSV")
+    p.add_argument("--labels", nargs=2, default=["a", "b"], metavar=("A", "B"), help="names of the two sides")
+    p.add_argument("--metrics", nargs="+", default=["success", "speed"], help="per-agent columns (percent)")
+    p.add_argument("--bins", type=int, default=5, help="equal own-SVO bins over [0, 1]")
+    p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples")
     p = kind("voi", "value-of-information summary, one row per `sumo-svo voi` report folder")
     p.add_argument("reports", nargs="+", metavar="LABEL=FOLDER")
     p = kind("shared-svo", "success (or --metric) against a shared SVO, one column per `sumo-svo shared-svo` folder")

@@ -50,6 +50,24 @@ def test_svo_table_bins_agents_by_svo(tmp_path):
     assert len(lines) == 4  # empty bins are left out
 
 
+def test_the_paired_svo_table_pairs_agents_and_bins_them_by_their_own_svo(tmp_path):
+    """Per own-SVO bin, both sides and A - B paired by agent: hand-made, the answer known."""
+    base = pd.DataFrame({"seed": [7, 7, 8, 8], "agent": ["agent_0", "agent_1"] * 2, "svo": [0.1, 0.9, 0.1, 0.9],
+                         "speed": [0.5, 0.5, 0.5, 0.5]})
+    a = base.assign(success=[0, 1, 0, 1])  # the egoists crash under A
+    b = base.assign(success=[1, 1, 1, 0], speed=[0.4, 0.5, 0.4, 0.5])
+    pa, pb = write_csv(tmp_path / "a.csv", a), write_csv(tmp_path / "b.csv", b)
+    lines = tables.paired_svo_table([f"{pa},{pb}"], ("true", "noise"), bins=2, resamples=200).splitlines()
+    assert lines[2] == "| 0.0-0.5 | 2 | 0.0 | 100.0 | -100.0 [-100.0, -100.0] | 50.0 | 40.0 | +10.0 [+10.0, +10.0] |"
+    assert lines[3].startswith("| 0.5-1.0 | 2 | 100.0 | 50.0 | +50.0 [")
+    assert lines[4].startswith("| all | 4 | 50.0 | 75.0 | -25.0 [")
+    with pytest.raises(ConfigError, match="same episodes, agents and SVOs"):
+        tables.paired_svo_table([f"{pa},{write_csv(tmp_path / 'c.csv', b.assign(svo=0.3))}"])
+    with pytest.raises(ConfigError, match="A.csv,B.csv"):
+        tables.paired_svo_table([str(pa)])
+    assert cli_main(["table", "by-svo-paired", f"{pa},{pb}", "--bins", "2", "--resamples", "50"]) == 0
+
+
 def test_episode_table_gives_mean_and_spread_and_labels_must_match_the_files(tmp_path):
     path = tmp_path / "ep.csv"
     pd.DataFrame({"scenario": ["merge"] * 2, "policy": ["idm"] * 2, "n_agents": [20, 20], "success": [50.0, 70.0]}).to_csv(path, index=False)

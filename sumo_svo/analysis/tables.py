@@ -117,3 +117,46 @@ def svo_table(paths: list[str], bins: int = 5) -> str:
                          f"{100 * g['success'].mean():.1f}", f"{100 * (g['offroad_step'] >= 0).mean():.1f}",
                          f"{100 * g['speed'].mean():.1f}", "-" if pd.isna(crash) else f"{crash:.0f}"])
     return markdown_table(head, rows)
+
+
+def paired_svo_table(pairs: list[str], labels: tuple[str, str] = ("a", "b"), bins: int = 5,
+                     metrics: tuple[str, ...] = ("success", "speed"), resamples: int = 10_000) -> str:
+    """Two per-agent CSVs of the same episodes and agents (e.g. `voi`'s agents-true.csv and agents-noise.csv),
+    one pair "A.csv,B.csv" per training seed -> per bin of the agent's own SVO (and over all agents): the
+    agents, each side's mean of every metric (%) and the paired difference A - B with a 95 % interval. The
+    difference is the mean over episodes of the per-episode mean over the bin's agents, paired by agent; the
+    interval resamples seeds, then episodes within them (stats.seeds_bootstrap: one pair, episodes only)."""
+    from ..stats import seeds_bootstrap
+    from .markdown import interval_cell
+
+    edges = [i / bins for i in range(bins + 1)]
+    merged = []
+    for item in pairs:
+        parts = [p for p in str(item).split(",") if p]
+        if len(parts) != 2:
+            raise ConfigError(f"{item!r}: give each training seed's pair as A.csv,B.csv (per-agent CSVs of the same episodes)")
+        a, b = read_csv(parts[0]), read_csv(parts[1])
+        m = a.merge(b, on=["seed", "agent"], suffixes=("_a", "_b"), validate="one_to_one")
+        if len(m) != len(a) or len(m) != len(b) or not (abs(m["svo_a"] - m["svo_b"]) < 1e-6).all():
+            raise ConfigError(f"{parts[0]} and {parts[1]} do not hold the same episodes, agents and SVOs: pair two "
+                              "evaluations of one checkpoint on the same seeds (e.g. one `sumo-svo voi` folder)")
+        m["bin"] = pd.cut(m["svo_a"], edges, include_lowest=True)
+        merged.append(m)
+    head = ["own SVO", "agents"]
+    for k in metrics:
+        head += [f"{k} {labels[0]} (%)", f"{k} {labels[1]} (%)", f"{k}: {labels[0]} - {labels[1]}"]
+    groups = [(f"{max(iv.left, 0.0):.1f}-{iv.right:.1f}", [m[m["bin"] == iv] for m in merged])
+              for iv in merged[0]["bin"].cat.categories] + [("all", merged)]
+    rows = []
+    for name, parts in groups:
+        n = sum(len(p) for p in parts)
+        if not n:
+            continue
+        row = [name, n]
+        for k in metrics:
+            diffs = [(100 * (p[f"{k}_a"] - p[f"{k}_b"])).groupby(p["seed"]).mean().to_numpy() for p in parts if len(p)]
+            row += [f"{100 * pd.concat([p[f'{k}_a'] for p in parts]).mean():.1f}",
+                    f"{100 * pd.concat([p[f'{k}_b'] for p in parts]).mean():.1f}",
+                    interval_cell(seeds_bootstrap(diffs, resamples), signed=True)]
+        rows.append(row)
+    return markdown_table(head, rows)
