@@ -19,10 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-import numpy as np
-
-from sumo_svo.analysis.recognition import CHANCE_ERROR, curves_summary, plot_curves, read_curves
-from sumo_svo.metrics import recognition_errors
+from sumo_svo.analysis.recognition import curves_summary, plot_curves, read_curves
 from sumo_svo.recognition.curves import DEFAULT_AGENTS, DEFAULT_EPISODES, DEFAULT_SEED
 
 
@@ -39,68 +36,18 @@ def collect_command(args: argparse.Namespace) -> list[str]:
 
 def episode_figure(decision: str, scenario: str, recog_path: str, seed: int, out: str) -> None:
     """The paper's Fig. 5: one episode top-down, one agent's trajectory highlighted, and beside it that
-    agent's recognition error over time (mean |phi_hat - phi| over the learned agents in its view)."""
-    import matplotlib
+    agent's recognition error over time (mean |phi_hat - phi| over the learned agents in its view). The
+    package's now: `sumo-svo recog-curves --episode-csv` traces the episode to a CSV (beside `out`, as
+    OUT.csv) and `sumo-svo plot recog-episode` draws it."""
+    from pathlib import Path
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import torch
+    from sumo_svo.analysis.recognition import plot_episode
+    from sumo_svo.recognition.curves import collect_episode_trace, curves_env_config
 
-    from sumo_svo.env import SVOEnv
-    from sumo_svo.evaluate import run_episode
-    from sumo_svo.learned import load_learned
-    from sumo_svo.recognition.curves import curves_env_config
-    from sumo_svo.recognition.source import RecognitionSource
-    from sumo_svo.render import draw_map
-    from sumo_svo.svo_sources import neighbour_slots
-
-    torch.set_num_threads(1)
-    env = SVOEnv(curves_env_config(decision, scenario, n_agents=20))  # the policy's training environment
-    scenario = env.scenario.name
-    poses, errors = [], []
-    try:
-        policy, _, _ = load_learned(decision, env)
-        src = RecognitionSource(recog_path)
-
-        def probe(e, result) -> None:
-            poses.append((e.dynamics.poses.copy(), e.active.copy()))
-            rows = np.flatnonzero(e.active)
-            err = np.full(e.n, np.nan)
-            if len(rows):
-                obs = {key: e.obs[key][rows] for key in ("vehicle_type", "vehicles_mask")}
-                slots = neighbour_slots(obs)
-                diff = recognition_errors(src.estimate(e, rows), e.svo, e.neighbour_index[rows], slots)
-                with np.errstate(invalid="ignore"):  # observers without a learned neighbour stay NaN
-                    err[rows] = np.where(slots.any(1), np.nansum(diff, 1) / np.maximum(slots.sum(1), 1), np.nan)
-            errors.append(err)
-
-        run_episode(env, policy, seed, on_step=probe)
-        svo = env.svo.copy()
-        err = np.array(errors)
-        agent = int(np.argmax(np.isfinite(err).sum(0)))  # the agent with the longest record
-        fig, (a, b) = plt.subplots(1, 2, figsize=(13, 4), gridspec_kw={"width_ratios": [2.2, 1]})
-        draw_map(a, env.scenario)
-        from matplotlib import colormaps
-
-        cmap = colormaps["coolwarm"]
-        xy = np.array([p[:, :2] for p, _ in poses])
-        alive = np.array([act for _, act in poses])
-        for i in range(env.n):
-            track = xy[alive[:, i], i]
-            a.plot(track[:, 0], track[:, 1], color=cmap(float(svo[i])), lw=2.5 if i == agent else 0.8,
-                   alpha=1.0 if i == agent else 0.5, zorder=3 if i == agent else 2)
-        a.set_aspect("equal")
-        a.set_title(f"{scenario}, seed {seed}: agent_{agent} (phi = {svo[agent]:.2f}) in bold, colour = SVO")
-        t = np.arange(len(err)) * env.cfg.decision_dt
-        b.plot(t, err[:, agent], color="black")
-        b.axhline(CHANCE_ERROR, color="grey", ls="--", lw=1, label="chance (always 0.5)")
-        b.set_xlabel("time [s]")
-        b.set_ylabel(f"agent_{agent}: mean |phi_hat - phi|")
-        b.legend()
-        fig.tight_layout()
-        fig.savefig(out, dpi=110)
-    finally:
-        env.close()
+    trace = Path(out).with_suffix(".csv")
+    cfg = curves_env_config(decision, scenario, n_agents=20)  # the policy's training environment
+    df = collect_episode_trace(cfg, decision, "full", recog_path, seed, trace)
+    plot_episode(df, out, cfg.decision_dt)
 
 
 def main() -> int:

@@ -414,6 +414,14 @@ def cmd_recog_curves(args: argparse.Namespace) -> int:
     if args.plot:
         plot_curves(df, args.plot)
         print(f"picture: {args.plot}")
+    if args.episode_csv:
+        from .recognition.curves import collect_episode_trace
+
+        variant, path = next(iter(recog.items()))
+        seed = args.seed if args.episode_seed is None else args.episode_seed
+        collect_episode_trace(cfg, args.checkpoint, variant, path, seed,
+                              args.episode_csv, device=args.device, metadata=scenario_meta)
+        print(f"traced episode (seed {seed}, {variant}): {args.episode_csv}")
     return 0
 
 
@@ -475,6 +483,11 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
         cfg = EnvConfig(scenario=args.scenario)
         write_layouts(load_scenario(cfg.scenario), cfg.vehicle, args.out, args.layouts)
+    elif args.kind == "recog-episode":
+        from .analysis.recognition import plot_episode, read_trace
+        from .metrics import read_metadata
+
+        plot_episode(read_trace(args.csv), args.out, float(read_metadata(args.csv).get("decision_dt", 0.25)))
     else:  # recog-curves
         from .analysis.recognition import plot_curves, read_curves
 
@@ -569,6 +582,11 @@ def add_analysis_parsers(sub) -> None:
     p.set_defaults(func=cmd_plot)
     p = kinds.add_parser("recog-curves", help="recognition error against agents and against the decision step")
     p.add_argument("csv", help="a CSV written by `sumo-svo recog-curves`")
+    p.add_argument("--out", required=True, help="image file (.png, .pdf, ...)")
+    p.set_defaults(func=cmd_plot)
+    p = kinds.add_parser("recog-episode", help="the paper's Fig. 5: one traced episode on the map and one agent's "
+                                               "recognition error over time")
+    p.add_argument("csv", help="a CSV written by `sumo-svo recog-curves --episode-csv`")
     p.add_argument("--out", required=True, help="image file (.png, .pdf, ...)")
     p.set_defaults(func=cmd_plot)
 
@@ -713,6 +731,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", required=True, help="one row per variant, agent count, episode and step; written as CSV.partial "
                                                 "and renamed when complete")
     p.add_argument("--plot", help="also draw the two panels to this image file")
+    p.add_argument("--episode-csv", help="also trace one episode at the largest agent count with the first --recog network "
+                                         "(the paper's Fig. 5 as data: every agent's position, SVO and recognition error "
+                                         "per step); `sumo-svo plot recog-episode` draws it")
+    p.add_argument("--episode-seed", type=int, help="the traced episode's seed (default: --seed)")
     p.add_argument("--quick", action="store_true", help="agents 8 and 20, 2 episodes each (a smoke run)")
     p.add_argument("--scenario", help="default: the one the checkpoint was trained on; another needs --allow-other-scenario")
     p.add_argument("--allow-other-scenario", action="store_true", help="run on a --scenario the policy was not trained on")

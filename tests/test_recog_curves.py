@@ -47,6 +47,30 @@ def test_recog_curves_writes_every_variant_agents_and_episode_and_the_table_read
     table = capsys.readouterr().out
     assert "| full | 8 | 1 |" in table and "| wo-map | 8 | 1 |" in table
 
+    # The paper's Fig. 5 as data: one traced episode with the first network, drawn from its CSV alone.
+    from sumo_svo.analysis.recognition import TRACE_COLUMNS, read_trace, traced_agent
+
+    trace = tmp_path / "episode.csv"
+    assert cli_main([*argv[:-3], "--csv", str(tmp_path / "c2.csv"), "--episode-csv", str(trace), "--quiet"]) == 0
+    t = read_trace(trace)
+    assert list(t.columns) == TRACE_COLUMNS and (t["variant"] == "full").all() and (t["seed"] == 20000).all()
+    assert t["agent"].nunique() == 8 and t["step"].max() <= 12 and t.groupby("agent")["svo"].nunique().eq(1).all()
+    steps = t[t["error"].notna()][["step", "error", "pairs"]]
+    assert (steps["pairs"] > 0).all() and steps["error"].between(0, 1).all()
+    # each step's pair-weighted mean over observers is the curves CSV's error of that step (the same episode)
+    w = t[t["pairs"] > 0].assign(wsum=lambda d: d["error"] * d["pairs"]).groupby("step")[["wsum", "pairs"]].sum()
+    full = df[df["variant"] == "full"].set_index("step")["error"]
+    assert (w["wsum"] / w["pairs"]).values == pytest.approx(full.loc[w.index].values, abs=1e-5)
+    assert 0 <= traced_agent(t) < 8
+    assert cli_main(["plot", "recog-episode", str(trace), "--out", str(tmp_path / "ep.png")]) == 0
+    assert (tmp_path / "ep.png").stat().st_size > 10_000
+    # a network never scores the episodes of its own dataset (seeds 0..289 for this one)
+    capsys.readouterr()
+    assert cli_main([*argv[:argv.index("--seed")], "--seed", "5", "--set", "horizon=12", "--csv", str(tmp_path / "c3.csv"),
+                     "--quiet"]) == 2
+    assert "episode seed 5 is one of the 290 episodes (seeds 0..289)" in capsys.readouterr().err
+    assert not (tmp_path / "c3.csv").exists()
+
     # Interrupted: the complete CSV of before stays as it was, the rows so far are only in CSV.partial.
     before = csv.read_bytes()
 

@@ -59,7 +59,8 @@ def test_a_tiny_suite_trains_then_writes_every_table_and_figure(tmp_path, monkey
                  "bottleneck-truesvo-tiny-s0/voi/eval-recog-recog-bottleneck-full.csv"):
         assert (runs / name).exists(), name
     for name in ("table1-bottleneck.md", "fig3-bottleneck.md", "fig3-bottleneck.png", "figs45-bottleneck.md",
-                 "figs45-bottleneck.png", "README.md", "figs45/recog-curves-bottleneck.csv"):
+                 "figs45-bottleneck.png", "README.md", "figs45/recog-curves-bottleneck.csv",
+                 "figs45/recog-episode-bottleneck.csv", "figs45-bottleneck-episode.png"):
         assert (out / name).exists(), name
     table = (out / "table1-bottleneck.md").read_text()
     for row in ("**MACAD**", "**CoPO**", "**TrueSVO**", "**Recog**", "**TrueSVO, neighbours noise**", "| MACAD | 76.1 |"):

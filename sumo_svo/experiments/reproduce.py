@@ -18,7 +18,8 @@ CSVs already hold them):
 2. Fig. 3: `sumo-svo shared-svo` of each [fig3] method's run, and Figs. 4-5: `sumo-svo recog-curves` of the
    [figs45] decision run with every variant;
 3. the tables and figures from the CSVs: <out>/table1-<scenario>.md, fig3-<scenario>.{md,png},
-   figs45-<scenario>.{md,png}, and <out>/README.md listing them with what ran.
+   figs45-<scenario>.{md,png} with figs45-<scenario>-episode.png (one traced episode, the paper's Fig. 5),
+   and <out>/README.md listing them with what ran.
 
 `quick` shrinks everything to a smoke run of a few minutes (one scenario and seed, 4 episodes, 3 shared
 SVOs, 2 recognition episodes; with `train`, 300-decision trainings).
@@ -143,7 +144,8 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
             continue
         argv = ["recog-curves", "--decision", str(ckpt), "--recog", *[f"{k}={v}" for k, v in variants.items()],
                 "--agents", *[str(a) for a in suite.figs45_agents], "--episodes", str(suite.figs45_episodes),
-                "--seed", str(suite.figs45_episode_seed), "--csv", str(out / "figs45" / f"recog-curves-{name}.csv")]
+                "--seed", str(suite.figs45_episode_seed), "--csv", str(out / "figs45" / f"recog-curves-{name}.csv"),
+                "--episode-csv", str(out / "figs45" / f"recog-episode-{name}.csv")]
         tasks.append(Task(f"figs45 {name}", cli_task, (commands.main, argv, cwd), log=str(out / "logs" / f"figs45-{name}.log")))
     return tasks, notes
 
@@ -186,7 +188,8 @@ def paper_table(suite: Suite, scenario: str) -> str | None:
 
 def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resamples: int) -> list[Path]:
     """Phase 3: every table and figure from the CSVs; returns the files written."""
-    from ..analysis.recognition import curves_summary, plot_curves, read_curves
+    from ..analysis.recognition import curves_summary, plot_curves, plot_episode, read_curves, read_trace
+    from ..metrics import read_metadata
     from ..analysis.seeds import seeds_table
     from ..analysis.shared_svo import plot_shared_svo, shared_svo_table
     from ..checkpoint import atomic_write_bytes
@@ -230,6 +233,11 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
             put(out / f"figs45-{name}.md", curves_summary(df))
             plot_curves(df, out / f"figs45-{name}.png")
             written.append(out / f"figs45-{name}.png")
+        trace = out / "figs45" / f"recog-episode-{name}.csv"
+        if trace.exists():  # the paper's Fig. 5: one episode and one agent's error over it
+            plot_episode(read_trace(trace), out / f"figs45-{name}-episode.png",
+                         float(read_metadata(trace).get("decision_dt", 0.25)))
+            written.append(out / f"figs45-{name}-episode.png")
     index = ["# make reproduce: what was regenerated", "",
              "Every file below is made from the per-episode CSVs under runs/, fig3/ and figs45/ alone.", ""]
     index += [f"- {p.relative_to(out)}" for p in written]

@@ -180,6 +180,8 @@ def collect_curves(cfg: EnvConfig, decision: str | Path, recog: dict[str, str], 
                                              "seed": seed + k, "step": int(e.t), "error": float(err.mean()),
                                              "pairs": int(slots.sum())})
 
+                    for src in sources.values():
+                        src.reset(seed + k)  # a network refuses the episodes of its own dataset
                     run_episode(env, policy, seed + k, on_step=probe, n_agents=n)
                     for r in rows_out:  # whole episodes only
                         log.write(r)
@@ -188,3 +190,60 @@ def collect_curves(cfg: EnvConfig, decision: str | Path, recog: dict[str, str], 
         env.close()
     os.replace(partial, csv_path)  # complete: only now under its name
     return read_curves(csv_path)
+
+
+def collect_episode_trace(cfg: EnvConfig, decision: str | Path, variant: str, recog_path: str | Path, seed: int,
+                          csv_path: str | Path, device: str = "cpu", metadata: dict | None = None):
+    """The paper's Fig. 5 as data: one episode (reset with `seed`, `cfg.n_agents` agents) of the decision
+    checkpoint with the recognition network `recog_path` scoring every step; one row per (step, agent) alive
+    at that step: its position, its true SVO and its own recognition error (the mean |phi_hat - phi| over
+    the learned agents in its view, empty when it sees none; sumo_svo.analysis.recognition.TRACE_COLUMNS).
+    Written atomically (to CSV.partial, renamed when the episode is over); returns it as a DataFrame.
+    `sumo-svo plot recog-episode` draws it from the CSV alone."""
+    from ..analysis.recognition import TRACE_COLUMNS, read_trace
+    from ..env import SVOEnv
+    from ..evaluate import run_episode
+    from ..learned import load_learned
+    from ..metrics import CsvLog, recognition_errors, run_metadata
+    from ..svo_sources import neighbour_slots
+    from .source import RecognitionSource
+
+    csv_path = Path(csv_path)
+    partial = csv_path.with_name(csv_path.name + ".partial")
+    env = SVOEnv(cfg)
+    try:
+        policy, _, manifest = load_learned(decision, env, device, deterministic=True)
+        scenario = env.scenario.name
+        recog_meta = _check_recognition({variant: str(recog_path)}, scenario, manifest["sha256"])
+        src = RecognitionSource(str(recog_path), device=device)
+        src.reset(seed)
+        meta = run_metadata(decision=str(decision), checkpoint=str(decision), checkpoint_sha256=manifest["sha256"],
+                            method=policy.name, recog={variant: str(recog_path)},
+                            recog_sha256={variant: recog_meta[variant]["sha256"]}, scenario=scenario, seed=seed,
+                            config=env.cfg.to_dict(), decision_dt=env.cfg.decision_dt, **(metadata or {}))
+        rows_out: list[dict] = []
+
+        def probe(e, result) -> None:
+            rows = np.flatnonzero(e.active)
+            if not len(rows):
+                return
+            obs = {key: e.obs[key][rows] for key in ("vehicle_type", "vehicles_mask")}
+            slots = neighbour_slots(obs)
+            diff = recognition_errors(src.estimate(e, rows), e.svo, e.neighbour_index[rows], slots)
+            pairs = slots.sum(1)
+            with np.errstate(invalid="ignore"):
+                err = np.where(pairs > 0, np.nansum(np.where(slots, diff, 0.0), 1) / np.maximum(pairs, 1), np.nan)
+            xy = e.dynamics.poses[rows, :2]
+            for j, i in enumerate(rows):
+                rows_out.append({"scenario": scenario, "variant": variant, "seed": seed, "step": int(e.t),
+                                 "agent": int(i), "x": float(xy[j, 0]), "y": float(xy[j, 1]), "svo": float(e.svo[i]),
+                                 "error": "" if not np.isfinite(err[j]) else float(err[j]), "pairs": int(pairs[j])})
+
+        run_episode(env, policy, seed, on_step=probe)
+        with CsvLog(partial, TRACE_COLUMNS, meta) as log:
+            for r in rows_out:
+                log.write(r)
+    finally:
+        env.close()
+    os.replace(partial, csv_path)
+    return read_trace(csv_path)
