@@ -41,13 +41,12 @@ def episode_figure(decision: str, scenario: str, recog_path: str, seed: int, out
     OUT.csv) and `sumo-svo plot recog-episode` draws it."""
     from pathlib import Path
 
-    from sumo_svo.analysis.recognition import plot_episode
-    from sumo_svo.recognition.curves import collect_episode_trace, curves_env_config
+    from sumo_svo.recognition.curves import collect_episode_trace, curves_env_config, draw_episode_csv
 
     trace = Path(out).with_suffix(".csv")
     cfg = curves_env_config(decision, scenario, n_agents=20)  # the policy's training environment
-    df = collect_episode_trace(cfg, decision, "full", recog_path, seed, trace)
-    plot_episode(df, out, cfg.decision_dt)
+    collect_episode_trace(cfg, decision, "full", recog_path, seed, trace)
+    draw_episode_csv(trace, out)
 
 
 def main() -> int:

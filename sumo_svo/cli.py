@@ -72,7 +72,7 @@ def checkpoint_scenario(args: argparse.Namespace, command: str) -> dict:
     from .checkpoint import trained_scenario
 
     trained = trained_scenario(Path(args.checkpoint))
-    spawn = _default_spawn(args, trained) | _default_control(args) | (_default_svo(args) if command != "shared-svo" else {})
+    spawn = _default_spawn(args, trained) | _default_control(args) | (_default_svo(args) if command in ("eval", "voi") else {})
     if args.scenario is None:
         if trained is None:
             raise ConfigError(f"sumo-svo {command}: {args.checkpoint} names no training scenario in its manifest or "
@@ -85,7 +85,7 @@ def checkpoint_scenario(args: argparse.Namespace, command: str) -> dict:
         raise ConfigError(f"sumo-svo {command}: {args.checkpoint} was trained on scenario {trained!r}, not "
                           f"{args.scenario!r}: leave out --scenario to run it on {trained!r}, or add "
                           "--allow-other-scenario to run it on another map anyway")
-    return {"trained_scenario": trained, "allow_other_scenario": True}
+    return {"trained_scenario": trained, "allow_other_scenario": True, **spawn}
 
 
 SPAWN_FIELDS = ("spawn", "spawn_length", "spawn_spacing")
@@ -142,7 +142,8 @@ def _default_svo(args: argparse.Namespace) -> dict:
     of the method (its registry entry sets `svo`: copo-fixed, N(0.8, 0.05) or N(0.5, 0.05) redrawn every
     decision) is evaluated under the distribution it was trained with, as its in-training evaluations were:
     its policy's one SVO input would otherwise be off its training distribution. Every other method runs
-    on `--svo`'s default (random). Returns what the metadata records."""
+    on `--svo`'s default (random). For eval and voi only: collect and recog-curves draw the SVOs the
+    recognition data need, shared-svo sets them itself. Returns what the metadata records."""
     from .checkpoint import read_manifest
     from .methods import get_method
 
@@ -292,12 +293,14 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from .env import SVOEnv
     from .evaluate import CheckpointRun, evaluate_checkpoint
     from .recognition import source as _recog  # noqa: F401 (registers recog:PATH and recog-mean:PATH)
-    from .svo_sources import parse_source
+    from .svo_sources import check_held_out, parse_source
 
     set_threads("eval", args.threads)
     source = parse_source(args.neighbour_svo) if args.neighbour_svo else None  # bad specs fail before SUMO starts
     scenario_meta = checkpoint_scenario(args, "eval")
     cfg = env_config(args)
+    if source is not None:  # before any CSV is opened
+        check_held_out(source, args.seed, args.episodes, cfg.scenario)
     if args.workers > 1 or args.ray_address:
         return eval_on_pool(args, cfg, scenario_meta)
     env = SVOEnv(cfg)
@@ -403,8 +406,14 @@ def cmd_recog_curves(args: argparse.Namespace) -> int:
     set_threads("recog-curves", args.threads)
     recog = parse_variants(args.recog)  # bad input fails before SUMO starts
     agents, episodes = curve_plan(args.agent_counts, args.episodes, args.quick)
+
     scenario_meta = checkpoint_scenario(args, "recog-curves")  # --scenario and the trained spawn layout, as eval
     cfg = curves_env_config(args.checkpoint, args.scenario, args.set, max(agents))
+    if args.episode_csv:  # the traced episode is held out too: refused before the curves are collected
+        from .recognition.source import RecognitionSource
+
+        episode_seed = args.seed if args.episode_seed is None else args.episode_seed
+        RecognitionSource(next(iter(recog.values()))).check_held_out(episode_seed, 1, cfg.scenario)
     df = collect_curves(cfg, args.checkpoint, recog, agents, episodes, args.seed, args.csv, device=args.device,
                         progress=not args.quiet, metadata=scenario_meta)
     from .analysis.recognition import curves_summary, plot_curves
@@ -484,10 +493,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
         cfg = EnvConfig(scenario=args.scenario)
         write_layouts(load_scenario(cfg.scenario), cfg.vehicle, args.out, args.layouts)
     elif args.kind == "recog-episode":
-        from .analysis.recognition import plot_episode, read_trace
-        from .metrics import read_metadata
+        from .recognition.curves import draw_episode_csv
 
-        plot_episode(read_trace(args.csv), args.out, float(read_metadata(args.csv).get("decision_dt", 0.25)))
+        draw_episode_csv(args.csv, args.out)
     else:  # recog-curves
         from .analysis.recognition import plot_curves, read_curves
 

@@ -277,8 +277,15 @@ class EnvConfig:
         """(n,) SVOs of an episode's agents, drawn as `svo` says."""
         fixed, choices = self.fixed_svo(), self.svo_choices()
         if self.svo.startswith("normal:"):
+            # By the inverse CDF of n uniforms: the same draws from `rng` as svo=random, so that the rest of an
+            # episode (spawn jitter and speeds, SUMO's seed) is the seed's whatever the SVO distribution, and a
+            # method evaluated under its own normal (copo-fixed) stays paired with the others.
+            from statistics import NormalDist
+
             mu, sd = _svo_values(self.svo)
-            return np.clip(rng.normal(mu, sd, n), 0.0, 1.0)
+            u = np.clip(rng.uniform(0.0, 1.0, n), 1e-12, 1.0 - 1e-12)
+            inv = NormalDist(mu, sd).inv_cdf if sd > 0 else (lambda _: mu)
+            return np.clip(np.array([inv(float(x)) for x in u]), 0.0, 1.0)
         if fixed is not None:
             return np.full(n, fixed)
         if choices is not None:

@@ -15,8 +15,11 @@ What holds whatever the backend:
 - a first Ctrl-C in the caller starts nothing new and waits for the running tasks (a training saves a
   checkpoint and stops: the local workers share the terminal's signal; Ray tasks are cancelled), a
   second one abandons them. SIGTERM to the caller (`kill PID`, or `kill -- -PGID` of its process group)
-  is a first Ctrl-C that the caller also passes on to its local workers: they save, report stopped, and
-  the caller says so (a worker whose caller is gone exits quietly).
+  is a first Ctrl-C that the caller also passes on to its local workers; in a worker SIGTERM interrupts
+  any task as Ctrl-C does (a training's own handler saves first), so every running task is reported
+  stopped, not failed. The caller's handler only records the request (`_Signals`) and the pool acts on
+  it between steps, so a signal that comes while the caller handles an outcome loses nothing; a worker
+  whose caller is gone exits quietly.
 
 Imports nothing of the package but errors: the experiment runner, `eval --workers` and the recognition
 collection all build on it.
@@ -44,26 +47,46 @@ class TaskStopped(Exception):
     """Raised by a task that stopped on request after saving its state: resumable, not a failure."""
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM in the caller of `Pool.run`, raised where a Ctrl-C would be."""
+class _Wake(KeyboardInterrupt):
+    """Raised by the pool's signal handler into the caller's blocking wait only, to let `Pool.run` see a stop
+    request at once."""
 
 
-@contextlib.contextmanager
-def _sigterm_as_interrupt():
-    """While the pool runs in the main thread, SIGTERM raises `Terminated` (a KeyboardInterrupt) instead of
-    killing the caller before its workers have saved and reported."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
+class _Signals:
+    """SIGINT and SIGTERM while `Pool.run` runs in the main thread. A first signal only records the request
+    (and wakes the caller if it is blocked waiting for a task); `Pool.run` acts on it between steps, so no
+    outcome in flight is lost and no state is left half-updated, whatever the caller was doing when it came.
+    A second Ctrl-C raises KeyboardInterrupt wherever the caller is: abandon."""
 
-    def handle(signum, frame):
-        raise Terminated
+    def __init__(self):
+        self.requested: int | None = None  # the first stop signal
+        self.forward = False  # a SIGTERM not yet passed on to the workers
+        self.abandon = False
+        self.waiting = False
+        self._old: dict = {}
 
-    old = signal.signal(signal.SIGTERM, handle)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
+    def __enter__(self) -> "_Signals":
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                if signal.getsignal(sig) is not signal.SIG_IGN:  # an ignored signal stays ignored (a background job)
+                    self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        self._old.clear()
+
+    def _handle(self, signum, frame) -> None:
+        if signum == signal.SIGINT and self.requested is not None:
+            self.abandon = True
+            raise KeyboardInterrupt
+        if self.requested is None:
+            self.requested = signum
+        if signum == signal.SIGTERM:
+            self.forward = True
+        if self.waiting:
+            raise _Wake
 
 
 @dataclass(frozen=True)
@@ -149,6 +172,18 @@ class Pool:
         """First Ctrl-C (or SIGTERM, `terminated`): ask the running tasks to stop (local workers already
         received a terminal's Ctrl-C)."""
 
+    def _blocking(self, fn: Callable, *args, **kwargs):
+        """Call the backend's blocking wait `fn`, during which a stop signal wakes the caller (`_Wake`); the
+        backend calls it before it changes any state, so a wake loses nothing."""
+        sig = getattr(self, "_signals", None)
+        if sig is None:
+            return fn(*args, **kwargs)
+        sig.waiting = True
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            sig.waiting = False
+
     def _abandon(self) -> None:
         """Second Ctrl-C: end the running tasks now."""
 
@@ -171,10 +206,24 @@ class Pool:
         tries: dict[str, int] = {}
         running = 0
         stopping = False
-        guard = _sigterm_as_interrupt()
-        guard.__enter__()
+        sig = self._signals = _Signals().__enter__()
+
+        def take_signals() -> None:
+            nonlocal stopping
+            if sig.requested is not None and not stopping:
+                stopping = True
+                name = "terminated" if sig.requested == signal.SIGTERM else "interrupted"
+                print(f"[pool] {name}: starting nothing new, waiting for the {running} running task(s) to stop "
+                      "(Ctrl-C again abandons them)", file=sys.stderr, flush=True)
+                self._interrupt(terminated=sig.forward)
+                sig.forward = False
+            elif sig.forward:  # a SIGTERM after a first Ctrl-C, or a second SIGTERM: pass it on (harmless twice)
+                self._interrupt(terminated=True)
+                sig.forward = False
+
         try:
             while True:
+                take_signals()
                 while not stopping and running < self.workers:
                     task = waiting.popleft() if waiting else next(source, None)
                     if task is None:
@@ -186,15 +235,10 @@ class Pool:
                     return
                 try:
                     task, status, value = self._wait()
-                except KeyboardInterrupt as exc:
-                    if stopping and not isinstance(exc, Terminated):
+                except KeyboardInterrupt:
+                    if sig.abandon or sig.requested is None:  # a second Ctrl-C (or one from elsewhere): abandon
                         raise
-                    if not stopping:
-                        print(f"[pool] {'terminated' if isinstance(exc, Terminated) else 'interrupted'}: waiting for "
-                              f"the {running} running task(s) to stop (Ctrl-C again abandons them)", file=sys.stderr, flush=True)
-                    stopping = True
-                    self._interrupt(terminated=isinstance(exc, Terminated))
-                    continue
+                    continue  # woken by a stop request (Ray may re-raise it as a plain KeyboardInterrupt)
                 running -= 1
                 if status == "failed" and tries[task.name] < ATTEMPTS and not stopping:
                     last = value.strip().splitlines()[-1] if value.strip() else "no message"
@@ -207,7 +251,8 @@ class Pool:
                 if outcome.ok and then is not None and not stopping:
                     waiting.extendleft(reversed(then(outcome) or []))
         finally:
-            guard.__exit__(None, None, None)
+            sig.__exit__(None, None, None)
+            self._signals = None
             if running:
                 self._abandon()
 
@@ -219,8 +264,14 @@ class Pool:
 
 # --- local processes ---------------------------------------------------------------------------------
 
+def _raise_interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def _worker_main(conn) -> None:
-    """A local worker: run the tasks it is sent until told to stop; one that is `fresh` is its last."""
+    """A local worker: run the tasks it is sent until told to stop; one that is `fresh` is its last. SIGTERM
+    interrupts a task as Ctrl-C does (it is reported stopped; a training's own handler saves first)."""
+    signal.signal(signal.SIGTERM, _raise_interrupt)
     while True:
         try:
             task = conn.recv()
@@ -278,7 +329,7 @@ class LocalPool(Pool):
         from multiprocessing.connection import wait
 
         sentinels = {proc.sentinel: conn for conn, (proc, _) in self._busy.items()}
-        ready = wait([*self._busy, *sentinels])
+        ready = self._blocking(wait, [*self._busy, *sentinels])
         conn = next((r for r in ready if r in self._busy), None) or sentinels[ready[0]]
         proc, task = self._busy.pop(conn)
         try:
@@ -348,7 +399,7 @@ class RayPool(Pool):
         self._refs[ref] = task
 
     def _wait(self) -> tuple[Task, str, Any]:
-        ready, _ = self._ray.wait(list(self._refs), num_returns=1)
+        ready, _ = self._blocking(self._ray.wait, list(self._refs), num_returns=1)
         task = self._refs.pop(ready[0])
         try:
             status, value = self._ray.get(ready[0])

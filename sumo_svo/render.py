@@ -167,3 +167,36 @@ def write_layouts(scenario, vehicle, out: str | Path, layouts: list[str] | None 
         plt.close(fig)
         tmp.unlink(missing_ok=True)
     return out
+
+
+def draw_recog_episode(df, scenario, agent: int, out: str | Path, decision_dt: float = 0.25, chance: float = 0.25) -> None:
+    """The paper's Fig. 5 from a traced episode (`df`: the rows of a `recog-curves --episode-csv` CSV, columns
+    step, agent, x, y, svo, error, seed): the episode top-down on `scenario`'s map (every agent's track
+    coloured by its SVO, `agent` in bold) and beside it that agent's recognition error over time, with the
+    `chance` level."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib import colormaps
+
+    cmap = colormaps["coolwarm"]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(13, 4), gridspec_kw={"width_ratios": [2.2, 1]})
+    draw_map(a, scenario)
+    for i, g in df.sort_values("step").groupby("agent"):
+        bold = i == agent
+        a.plot(g["x"], g["y"], color=cmap(float(g["svo"].iloc[0])), lw=2.5 if bold else 0.8,
+               alpha=1.0 if bold else 0.5, zorder=3 if bold else 2)
+    a.set_aspect("equal")
+    phi = float(df.loc[df["agent"] == agent, "svo"].iloc[0])
+    a.set_title(f"{scenario.name}, seed {int(df['seed'].iloc[0])}: agent_{agent} (phi = {phi:.2f}) in bold, colour = SVO")
+    g = df[df["agent"] == agent].sort_values("step")
+    b.plot(g["step"] * decision_dt, g["error"], color="black")
+    b.axhline(chance, color="grey", ls="--", lw=1, label="chance (always 0.5)")
+    b.set_xlabel("time [s]")
+    b.set_ylabel(f"agent_{agent}: mean |phi_hat - phi|")
+    b.legend()
+    fig.tight_layout()
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)

@@ -165,6 +165,15 @@ def accepted_forms() -> list[str]:
     return list(_FORMS.values())
 
 
+def check_held_out(source: SVOSource, first_seed: int, episodes: int, scenario: str) -> None:
+    """A source that learned from episodes (recog:PATH) refuses, before anything runs, evaluation episodes
+    (seeds first_seed .. first_seed + episodes - 1 on `scenario`) that it was trained on; the others have
+    nothing to check."""
+    check = getattr(source, "check_held_out", None)
+    if check is not None:
+        check(first_seed, episodes, scenario)
+
+
 def parse_source(spec: str) -> SVOSource:
     """'true' | 'constant:X' | 'noise' | 'none' | 'recog:PATH' (once registered) -> a source, or a ConfigError
     naming the registered forms."""

@@ -73,9 +73,11 @@ def evaluate_sources(cfg: EnvConfig, checkpoint: str, sources: list[str], episod
     from .env import SVOEnv
     from .evaluate import CheckpointRun, evaluate_checkpoint
     from .recognition import source as _recog  # noqa: F401 (registers recog:PATH and recog-mean:PATH)
-    from .svo_sources import parse_source
+    from .svo_sources import check_held_out, parse_source
 
     parsed = [parse_source(s) for s in sources]  # every spec checked before SUMO starts
+    for src in parsed:  # a recognition network never scores the episodes of its own dataset (reused CSVs neither)
+        check_held_out(src, seed, episodes, cfg.scenario)
     sha = _sha(checkpoint) if reuse else ""  # once for every source's check
     todo = [(spec, src) for spec, src in zip(sources, parsed) if not (reuse and already_evaluated(out, spec, checkpoint, episodes, seed, cfg, sha))]
     if not todo:

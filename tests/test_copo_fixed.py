@@ -19,6 +19,21 @@ def test_the_normal_svo_form_draws_clipped_values_and_checks_its_numbers():
 
 
 @pytest.mark.sumo
+def test_an_episode_is_the_seeds_whatever_the_svo_distribution(make_env):
+    """svo=normal draws as many numbers as svo=random (inverse CDF of uniforms), so copo-fixed, evaluated under
+    its own normal, gets the same spawns, jitter, speeds and SUMO seed as every other method: still paired."""
+    starts = {}
+    for svo in ("random", "normal:0.8,0.05"):
+        env = make_env(scenario="bottleneck", n_agents=12, svo=svo)
+        env.reset(seed=100_017)
+        starts[svo] = (env.dynamics.poses.copy(), env.sumo_seed, env.svo.copy())  # poses: x, y, heading, speed
+        env.close()
+    (pose_r, sumo_r, svo_r), (pose_n, sumo_n, svo_n) = starts["random"], starts["normal:0.8,0.05"]
+    assert np.array_equal(pose_r, pose_n) and sumo_r == sumo_n
+    assert not np.allclose(svo_r, svo_n) and abs(svo_n.mean() - 0.8) < 0.05
+
+
+@pytest.mark.sumo
 def test_svos_are_redrawn_every_decision_deterministically(make_env):
     def run(seed):
         env = make_env(scenario="merge", n_agents=6, svo="normal:0.5,0.05", svo_redraw=True)

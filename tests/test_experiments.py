@@ -110,6 +110,21 @@ def test_sigterm_to_the_caller_stops_the_local_workers_after_they_save(tmp_path)
     assert (tmp_path / "saved").read_text() == "1"  # it got the signal and saved
     assert signal.getsignal(signal.SIGTERM) is before  # the caller's own handling is back
 
+    # A task with no handler of its own (an evaluation) is stopped too, not failed; and a SIGTERM that comes
+    # while the caller is busy with an outcome (outside the pool's wait) loses nothing: the outcome in hand is
+    # kept, the running task is stopped, nothing new starts.
+    import time as _time
+
+    with LocalPool(2) as pool:
+        tasks = [Task("quick", math.sqrt, (4.0,)), Task("long", _time.sleep, (60,)), Task("never", math.sqrt, (1.0,))]
+        seen = []
+        for o in pool.run(tasks):
+            seen.append((o.task.name, o.status))
+            if o.task.name == "quick":
+                os.kill(os.getpid(), signal.SIGTERM)  # the caller is busy here, not waiting
+                _time.sleep(0.2)
+    assert seen == [("quick", "done"), ("long", "stopped")]
+
 
 def test_the_ray_pool_gives_the_local_pools_outcomes(tmp_path, local_ray):
     with make_pool(2, local_ray) as pool:

@@ -68,7 +68,7 @@ def test_recog_curves_writes_every_variant_agents_and_episode_and_the_table_read
     capsys.readouterr()
     assert cli_main([*argv[:argv.index("--seed")], "--seed", "5", "--set", "horizon=12", "--csv", str(tmp_path / "c3.csv"),
                      "--quiet"]) == 2
-    assert "episode seed 5 is one of the 290 episodes (seeds 0..289)" in capsys.readouterr().err
+    assert "episode seed 5 is among the 290 episodes (seeds 0..289)" in capsys.readouterr().err
     assert not (tmp_path / "c3.csv").exists()
 
     # Interrupted: the complete CSV of before stays as it was, the rows so far are only in CSV.partial.

@@ -234,9 +234,29 @@ def test_a_recognition_network_refuses_the_episodes_of_its_own_dataset(make_env)
     for seed in (0, 289):
         env.reset(seed=seed)
         src.reset(seed)
-        with pytest.raises(ConfigError, match=rf"episode seed {seed} is one of the 290 episodes \(seeds 0..289\).*--seed"):
+        with pytest.raises(ConfigError, match=rf"episode seed {seed} is among the 290 episodes \(seeds 0..289\).*--seed"):
             src.estimate(env, np.arange(4))
     for seed in (290, 100000):
         env.reset(seed=seed)
         src.reset(seed)
         assert src.estimate(env, np.arange(4)).shape == (4, env.cfg.observation.max_vehicles)
+
+
+def test_an_evaluation_on_a_recognition_datasets_episodes_is_refused_before_it_writes_anything(tmp_path, capsys):
+    """eval and voi check the whole range of evaluation seeds before any CSV is opened (an existing CSV
+    stays as it was); another map's dataset shares no episode."""
+    from sumo_svo.cli import main
+    from sumo_svo.recognition.source import RecognitionSource
+
+    recog = ROOT / "checkpoints" / "recog-bottleneck-full" / "best.pt"
+    decision = ROOT / "checkpoints" / "bottleneck-truesvo-sparse-s0" / "best.pt"
+    old = tmp_path / "old.csv"
+    old.write_text("an earlier evaluation\n")
+    assert main(["eval", "--checkpoint", str(decision), "--episodes", "200", "--seed", "200", "--neighbour-svo",
+                 f"recog:{recog}", "--csv", str(old), "--quiet"]) == 2
+    assert "episode seeds 200..289 (of 200..399) are among the 290 episodes (seeds 0..289)" in capsys.readouterr().err
+    assert old.read_text() == "an earlier evaluation\n"
+    assert main(["voi", "--checkpoint", str(decision), "--episodes", "5", "--sources", "true", f"recog:{recog}",
+                 "--out", str(tmp_path / "voi"), "--quiet"]) == 2  # the seed default 0
+    assert "episode seeds 0..4" in capsys.readouterr().err and not (tmp_path / "voi" / "eval-true.csv").exists()
+    RecognitionSource(str(recog)).check_held_out(0, 200, "merge")  # another map: nothing shared

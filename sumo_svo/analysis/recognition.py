@@ -115,39 +115,3 @@ def traced_agent(df: pd.DataFrame) -> int:
     if counts.empty:
         raise ConfigError("the traced episode has no step where an agent saw a learned neighbour")
     return int(counts[counts == counts.max()].index.min())
-
-
-def plot_episode(df: pd.DataFrame, out: str | Path, decision_dt: float = 0.25) -> None:
-    """The paper's Fig. 5 from a trace CSV: the episode top-down on the scenario's map (every agent's track,
-    coloured by its SVO, the followed agent in bold) and beside it that agent's recognition error over time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib import colormaps
-
-    from ..render import draw_map
-    from ..scenario import load_scenario
-
-    scenario, seed = str(df["scenario"].iloc[0]), int(df["seed"].iloc[0])
-    agent = traced_agent(df)
-    cmap = colormaps["coolwarm"]
-    fig, (a, b) = plt.subplots(1, 2, figsize=(13, 4), gridspec_kw={"width_ratios": [2.2, 1]})
-    draw_map(a, load_scenario(scenario))
-    for i, g in df.sort_values("step").groupby("agent"):
-        bold = i == agent
-        a.plot(g["x"], g["y"], color=cmap(float(g["svo"].iloc[0])), lw=2.5 if bold else 0.8,
-               alpha=1.0 if bold else 0.5, zorder=3 if bold else 2)
-    a.set_aspect("equal")
-    phi = float(df.loc[df["agent"] == agent, "svo"].iloc[0])
-    a.set_title(f"{scenario}, seed {seed}: agent_{agent} (phi = {phi:.2f}) in bold, colour = SVO")
-    g = df[df["agent"] == agent].sort_values("step")
-    b.plot(g["step"] * decision_dt, g["error"], color="black")
-    b.axhline(CHANCE_ERROR, color="grey", ls="--", lw=1, label="chance (always 0.5)")
-    b.set_xlabel("time [s]")
-    b.set_ylabel(f"agent_{agent}: mean |phi_hat - phi|")
-    b.legend()
-    fig.tight_layout()
-    Path(out).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)

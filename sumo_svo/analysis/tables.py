@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from ..config import ConfigError
@@ -123,9 +124,10 @@ def paired_svo_table(pairs: list[str], labels: tuple[str, str] = ("a", "b"), bin
                      metrics: tuple[str, ...] = ("success", "speed"), resamples: int = 10_000) -> str:
     """Two per-agent CSVs of the same episodes and agents (e.g. `voi`'s agents-true.csv and agents-noise.csv),
     one pair "A.csv,B.csv" per training seed -> per bin of the agent's own SVO (and over all agents): the
-    agents, each side's mean of every metric (%) and the paired difference A - B with a 95 % interval. The
-    difference is the mean over episodes of the per-episode mean over the bin's agents, paired by agent; the
-    interval resamples seeds, then episodes within them (stats.seeds_bootstrap: one pair, episodes only)."""
+    agents, each side's mean of every metric (%) and the paired difference A - B with a 95 % interval. All
+    three are one estimator: over training seeds, the mean over episodes of the per-episode mean over the
+    bin's agents (paired by agent, so the difference is the difference of the sides); the interval resamples
+    seeds, then episodes within them (stats.seeds_bootstrap: one pair, episodes only)."""
     from ..stats import seeds_bootstrap
     from .markdown import interval_cell
 
@@ -136,7 +138,11 @@ def paired_svo_table(pairs: list[str], labels: tuple[str, str] = ("a", "b"), bin
         if len(parts) != 2:
             raise ConfigError(f"{item!r}: give each training seed's pair as A.csv,B.csv (per-agent CSVs of the same episodes)")
         a, b = read_csv(parts[0]), read_csv(parts[1])
-        m = a.merge(b, on=["seed", "agent"], suffixes=("_a", "_b"), validate="one_to_one")
+        try:
+            m = a.merge(b, on=["seed", "agent"], suffixes=("_a", "_b"), validate="one_to_one")
+        except (pd.errors.MergeError, KeyError) as exc:
+            raise ConfigError(f"{parts[0]}, {parts[1]}: not two per-agent CSVs with one row per episode seed and agent "
+                              f"({exc})") from None
         if len(m) != len(a) or len(m) != len(b) or not (abs(m["svo_a"] - m["svo_b"]) < 1e-6).all():
             raise ConfigError(f"{parts[0]} and {parts[1]} do not hold the same episodes, agents and SVOs: pair two "
                               "evaluations of one checkpoint on the same seeds (e.g. one `sumo-svo voi` folder)")
@@ -154,9 +160,12 @@ def paired_svo_table(pairs: list[str], labels: tuple[str, str] = ("a", "b"), bin
             continue
         row = [name, n]
         for k in metrics:
-            diffs = [(100 * (p[f"{k}_a"] - p[f"{k}_b"])).groupby(p["seed"]).mean().to_numpy() for p in parts if len(p)]
-            row += [f"{100 * pd.concat([p[f'{k}_a'] for p in parts]).mean():.1f}",
-                    f"{100 * pd.concat([p[f'{k}_b'] for p in parts]).mean():.1f}",
-                    interval_cell(seeds_bootstrap(diffs, resamples), signed=True)]
+            def per_episode(v) -> list:
+                return [(100 * v(p)).groupby(p["seed"]).mean().to_numpy() for p in parts if len(p)]
+
+            side_a = np.mean([e.mean() for e in per_episode(lambda p: p[f"{k}_a"])])
+            side_b = np.mean([e.mean() for e in per_episode(lambda p: p[f"{k}_b"])])
+            diffs = per_episode(lambda p: p[f"{k}_a"] - p[f"{k}_b"])
+            row += [f"{side_a:.1f}", f"{side_b:.1f}", interval_cell(seeds_bootstrap(diffs, resamples), signed=True)]
         rows.append(row)
     return markdown_table(head, rows)

@@ -36,7 +36,7 @@ from pathlib import Path
 from ..errors import ConfigError
 from ..pool import Pool, Task
 from .grid import QUICK_SET, Grid, Run, load_toml, run_sources
-from .sweep import Commands, _cli, _say, run_sweep
+from .sweep import STOPPED, Commands, _cli, _say, run_sweep
 
 LABELS = {"macad": "MACAD", "copo": "CoPO", "copo-fixed": "CoPO (fixed SVO)", "truesvo": "TrueSVO", "ownsvo": "ownsvo"}
 """Row labels of Table I; an unknown method is shown by its name."""
@@ -188,8 +188,8 @@ def paper_table(suite: Suite, scenario: str) -> str | None:
 
 def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resamples: int) -> list[Path]:
     """Phase 3: every table and figure from the CSVs; returns the files written."""
-    from ..analysis.recognition import curves_summary, plot_curves, plot_episode, read_curves, read_trace
-    from ..metrics import read_metadata
+    from ..analysis.recognition import curves_summary, plot_curves, read_curves
+    from ..recognition.curves import draw_episode_csv
     from ..analysis.seeds import seeds_table
     from ..analysis.shared_svo import plot_shared_svo, shared_svo_table
     from ..checkpoint import atomic_write_bytes
@@ -205,7 +205,8 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
         name = Path(scenario).name
         groups, left_out = table1_groups(suite, scenario, runs)
         parts = [f"# Table I, {name}: {len(suite.table1.seeds)} training seed(s), {suite.table1.episodes} paired episodes per "
-                 f"seed from seed {suite.table1.eval_seed}, {suite.table1.agents} agents, random SVOs; mean [95 % interval] "
+                 f"seed from seed {suite.table1.eval_seed}, {suite.table1.agents} agents, random SVOs (copo-fixed: its own "
+                 "training normal, redrawn every decision; the same spawns); mean [95 % interval] "
                  "over seeds and episodes, paired differences"]
         for reference in ("MACAD", "TrueSVO"):
             if reference in groups:
@@ -235,8 +236,7 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
             written.append(out / f"figs45-{name}.png")
         trace = out / "figs45" / f"recog-episode-{name}.csv"
         if trace.exists():  # the paper's Fig. 5: one episode and one agent's error over it
-            plot_episode(read_trace(trace), out / f"figs45-{name}-episode.png",
-                         float(read_metadata(trace).get("decision_dt", 0.25)))
+            draw_episode_csv(trace, out / f"figs45-{name}-episode.png")
             written.append(out / f"figs45-{name}-episode.png")
     index = ["# make reproduce: what was regenerated", "",
              "Every file below is made from the per-episode CSVs under runs/, fig3/ and figs45/ alone.", ""]
@@ -256,13 +256,23 @@ def reproduce(suite: Suite, commands: Commands, pool: Pool, out: str | Path, che
     ckpts = None if (train or checkpoints is None) else Path(checkpoints).resolve()
     _say(f"reproduce: table I ({'training first' if train else 'from ' + str(checkpoints)}) into {runs}")
     status = run_sweep(suite.table1, commands, pool, runs, ckpts if ckpts else out / "no-committed-runs", resamples)
+    if status == STOPPED:  # a stop request (Ctrl-C, SIGTERM) during Table I: start no figure work
+        _say("reproduce: stopped during Table I; run the same command again to resume")
+        return status
     tasks, notes = figure_tasks(suite, commands, out, runs.resolve(), ckpts)
-    failed = []
+    failed, stopped = [], []
     for outcome in pool.run(tasks):
+        if outcome.status == "stopped":
+            _say(f"{outcome.task.name}: stopped; the same command resumes it")
+            stopped.append(outcome.task.name)
+            continue
         _say(f"{outcome.task.name}: {'done' if outcome.ok else 'FAILED, see ' + str(outcome.task.log)}")
         if not outcome.ok:
             failed.append(outcome.task.name)
             notes.append(f"{outcome.task.name}: failed ({outcome.error.strip().splitlines()[-1] if outcome.error.strip() else 'no message'})")
+    if stopped:
+        _say(f"reproduce: {len(stopped)} figure task(s) stopped; run the same command again to resume")
+        return STOPPED
     written = write_outputs(suite, out, runs, notes, resamples)
     _say(f"reproduce: {len(written)} tables and figures, listed in {out / 'README.md'}")
     return 1 if failed else status

@@ -154,6 +154,8 @@ def collect_curves(cfg: EnvConfig, decision: str | Path, recog: dict[str, str], 
         scenario = env.scenario.name
         recog_meta = _check_recognition(recog, scenario, manifest["sha256"])
         sources = {v: RecognitionSource(p, device=device) for v, p in recog.items()}
+        for src in sources.values():  # before the CSV is opened: no episode of a network's own dataset
+            src.check_held_out(seed, episodes, scenario)
         meta = run_metadata(decision=str(decision), checkpoint=str(decision), checkpoint_sha256=manifest["sha256"],
                             method=policy.name, recog=recog, recog_sha256={v: r["sha256"] for v, r in recog_meta.items()},
                             recog_same_decision_policy={v: r["same_decision_policy"] for v, r in recog_meta.items()},
@@ -216,6 +218,7 @@ def collect_episode_trace(cfg: EnvConfig, decision: str | Path, variant: str, re
         scenario = env.scenario.name
         recog_meta = _check_recognition({variant: str(recog_path)}, scenario, manifest["sha256"])
         src = RecognitionSource(str(recog_path), device=device)
+        src.check_held_out(seed, 1, scenario)
         src.reset(seed)
         meta = run_metadata(decision=str(decision), checkpoint=str(decision), checkpoint_sha256=manifest["sha256"],
                             method=policy.name, recog={variant: str(recog_path)},
@@ -247,3 +250,17 @@ def collect_episode_trace(cfg: EnvConfig, decision: str | Path, variant: str, re
         env.close()
     os.replace(partial, csv_path)
     return read_trace(csv_path)
+
+
+def draw_episode_csv(csv_path: str | Path, out: str | Path) -> None:
+    """Draw a traced episode CSV (collect_episode_trace) as the paper's Fig. 5: on the map of the scenario its
+    metadata names, the agent with the longest error record followed."""
+    from ..analysis.recognition import CHANCE_ERROR, read_trace, traced_agent
+    from ..metrics import read_metadata
+    from ..render import draw_recog_episode
+    from ..scenario import load_scenario
+
+    df = read_trace(csv_path)
+    meta = read_metadata(csv_path)
+    scenario = load_scenario((meta.get("config") or {}).get("scenario") or str(df["scenario"].iloc[0]))
+    draw_recog_episode(df, scenario, traced_agent(df), out, float(meta.get("decision_dt", 0.25)), CHANCE_ERROR)

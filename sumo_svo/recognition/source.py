@@ -81,15 +81,30 @@ class RecognitionSource:
         return self.net(batch).cpu().numpy().astype(np.float32)
 
     def _refuse_seen_episode(self) -> None:
-        data = self.manifest.get("dataset") or {}
-        if self._seed is None or "seed" not in data or "episodes" not in data:
+        self._refuse(self.manifest, int(self._seed), 1) if self._seed is not None else None
+
+    def _refuse(self, manifest: dict, first_seed: int, episodes: int) -> None:
+        data = manifest.get("dataset") or {}
+        if "seed" not in data or "episodes" not in data:
             return
         first, count = int(data["seed"]), int(data["episodes"])
-        if first <= int(self._seed) < first + count:
+        lo, hi = max(first, first_seed), min(first + count, first_seed + episodes)
+        if lo < hi:
+            what = f"episode seed {lo} is" if episodes == 1 else f"episode seeds {lo}..{hi - 1} (of {first_seed}.." \
+                                                                  f"{first_seed + episodes - 1}) are"
             raise ConfigError(
-                f"episode seed {self._seed} is one of the {count} episodes (seeds {first}..{first + count - 1}) that "
-                f"{self.path}'s dataset was collected from: its estimates there are not held out. Evaluate on other "
-                f"seeds (--seed, e.g. 100000, the suite's evaluation seeds)")
+                f"{what} among the {count} episodes (seeds {first}..{first + count - 1}) that {self.path}'s dataset "
+                f"was collected from: its estimates there are not held out. Evaluate on other seeds (--seed, e.g. "
+                f"100000, the suite's evaluation seeds)")
+
+    def check_held_out(self, first_seed: int, episodes: int, scenario: str) -> None:
+        """Before anything runs: refuse evaluation episodes first_seed .. first_seed + episodes - 1 on
+        `scenario` that overlap the network's dataset (a dataset of another map shares no episode)."""
+        from ..checkpoint import read_manifest
+
+        manifest = read_manifest(self.path)
+        if manifest.get("scenario") == Path(str(scenario)).name:
+            self._refuse(manifest, int(first_seed), int(episodes))
 
     def fill(self, svo_in: np.ndarray, obs: dict[str, np.ndarray], rows: np.ndarray, env) -> None:
         if env is None or rows is None:

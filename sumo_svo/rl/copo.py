@@ -205,7 +205,7 @@ class CoPO(SAC):
                    if k not in state]
         if missing:
             raise IncompatibleCheckpointError(f"this CoPO checkpoint lacks {', '.join(missing)} (saved by an earlier version "
-                                              "of the learner): train the run anew (--force)")
+                                              "of the learner): train the run anew (without --resume; --force replaces the folder)")
         super().load_state_dict(state, policy_only)
         self.heads.load_state_dict(state["heads"])
         self.target_heads.load_state_dict(state["target_heads"])
