@@ -20,11 +20,25 @@ BOOKKEEPING = ("eval_every", "eval_episodes", "eval_agents", "best_min_speed", "
                "tensorboard")
 """TrainConfig fields that change how a run is watched and stored, not what it learns."""
 
+LEARNER_SECTIONS = {"copo": ("copo",)}
+"""TrainConfig sections that only some methods' learners read: {section: the methods that read it}. For
+every other method the section does not define what is learned (a run of TrueSVO is the same run whatever
+copo.lcf_update_every says). tests/test_learner.py checks this against the registry's learners."""
+
+
+def learned_config(cfg: Any) -> dict:
+    """The TrainConfig as a dict without the sections its method's learner does not read."""
+    d = dict(cfg if isinstance(cfg, dict) else cfg.to_dict())
+    for section, readers in LEARNER_SECTIONS.items():
+        if d.get("method") not in readers:
+            d.pop(section, None)
+    return d
+
 
 def config_hash(cfg: Any) -> str:
-    """Hash of everything that defines what is learned (budget and bookkeeping excluded). `cfg` is a
-    TrainConfig (anything with `to_dict()`) or its dict."""
-    d = dict(cfg if isinstance(cfg, dict) else cfg.to_dict())
+    """Hash of everything that defines what is learned (budget, bookkeeping and the sections of other
+    methods' learners excluded). `cfg` is a TrainConfig (anything with `to_dict()`) or its dict."""
+    d = learned_config(cfg)
     for key in ("total_steps", *BOOKKEEPING):
         d.pop(key, None)
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]

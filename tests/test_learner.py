@@ -4,6 +4,7 @@ the rows they gave before."""
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -138,3 +139,25 @@ def test_committed_checkpoints_evaluate_to_their_committed_rows(run, results):
     for got, want in zip(rows, expected):
         for key in ("success", "crash", "arrived", "collision", "offroad", "speed", "steps"):
             assert float(got[key]) == pytest.approx(float(want[key]), abs=1e-3), (run, got["episode"], key)
+
+
+def test_a_section_only_another_learner_reads_defines_nothing_a_run_learns(tmp_path):
+    """copo.* is read by CoPO's learner alone: changing it leaves a TrueSVO run's hash (resume check) and the
+    sweep's recipe comparison alone, and changes CoPO's. The list agrees with the registry's learners."""
+    from sumo_svo.experiments.grid import committed_differences
+    from sumo_svo.methods import METHODS
+    from sumo_svo.rl.copo import CoPO
+    from sumo_svo.rl.learner import learner_class
+    from sumo_svo.runs import LEARNER_SECTIONS, config_hash
+
+    assert set(LEARNER_SECTIONS["copo"]) == {m.name for m in METHODS.values() if issubclass(learner_class(m), CoPO)}
+    for method, moves in (("truesvo", False), ("macad", False), ("copo", True)):
+        a, b = tiny(method, 10), tiny(method, 10)
+        b.copo.lcf_update_every = a.copo.lcf_update_every + 7
+        assert (config_hash(a) != config_hash(b)) is moves, method
+        folder = tmp_path / method
+        folder.mkdir()
+        (folder / "best.pt").write_bytes(b"")
+        (folder / "config.json").write_text(json.dumps(a.to_dict()))
+        learned, _ = committed_differences(folder, b)
+        assert bool(learned) is moves, (method, learned)

@@ -207,12 +207,12 @@ def committed_differences(folder: Path, want) -> tuple[dict, dict] | None:
     differences, bookkeeping differences) between its config and `want` (a TrainConfig), each
     {dotted key: (saved, wanted)}. The budget counts as learned."""
     from ..config import TrainConfig
-    from ..runs import BOOKKEEPING, config_diff
+    from ..runs import BOOKKEEPING, config_diff, learned_config
 
     if not ((folder / "best.pt").exists() and (folder / "config.json").exists()):
         return None
-    saved = TrainConfig.from_saved(json.loads((folder / "config.json").read_text())).to_dict()
-    diff = config_diff(saved, want.to_dict())
+    saved = learned_config(TrainConfig.from_saved(json.loads((folder / "config.json").read_text())))
+    diff = config_diff(saved, learned_config(want))
     ignore = set(NOT_LEARNED)
     if learns_own_reward_only(want.method):
         ignore |= {f"env.reward.{k}" for k in MIXING_KEYS}

@@ -37,7 +37,7 @@ from ..evaluate import EPISODE_COLUMNS, episode_row, run_episode
 from ..metrics import CsvLog, best_key, read_rows, run_metadata, truncate_rows
 from ..learned import LearnedPolicy
 from ..methods import get_method
-from ..runs import BOOKKEEPING, StopFlag, config_diff, config_hash, locked_setup  # noqa: F401 (BOOKKEEPING: re-export)
+from ..runs import BOOKKEEPING, StopFlag, config_diff, config_hash, learned_config, locked_setup  # noqa: F401 (BOOKKEEPING: re-export)
 from .buffer import ReplayBuffer
 from ..tensors import policy_inputs, resolve_device
 from ..svo_sources import parse_ego
@@ -125,7 +125,7 @@ class Trainer:
         if not force:
             saved = TrainConfig.from_saved(manifest["config"])
             if config_hash(saved) != config_hash(self.cfg):
-                diff = config_diff(saved.to_dict(), self.cfg.to_dict())
+                diff = config_diff(learned_config(saved), learned_config(self.cfg))
                 raise ConfigError(f"--resume with a different configuration (saved -> now: {diff}); "
                                   "pass the saved values with --set, or --force to resume anyway")
         try:
