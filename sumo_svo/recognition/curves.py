@@ -123,6 +123,29 @@ def _check_recognition(recog: dict[str, str], scenario: str, decision_sha: str) 
     return out
 
 
+def _open_collection(cfg: EnvConfig, decision: str | Path, recog: dict[str, str], device: str, first_seed: int,
+                     episodes: int):
+    """(env, the decision policy, its manifest, the scenario name, what the metadata records of each network,
+    {label: RecognitionSource}) of a collection, every network checked before anything is written: its kind,
+    its map, and that none of the episodes first_seed .. first_seed + episodes - 1 is one of its dataset's."""
+    from ..env import SVOEnv
+    from ..learned import load_learned
+    from .source import RecognitionSource
+
+    env = SVOEnv(cfg)
+    try:
+        policy, _, manifest = load_learned(decision, env, device, deterministic=True)
+        scenario = env.scenario.name
+        recog_meta = _check_recognition(recog, scenario, manifest["sha256"])
+        sources = {v: RecognitionSource(p, device=device) for v, p in recog.items()}
+        for src in sources.values():
+            src.check_held_out(first_seed, episodes, scenario)
+    except BaseException:
+        env.close()
+        raise
+    return env, policy, manifest, scenario, recog_meta, sources
+
+
 def collect_curves(cfg: EnvConfig, decision: str | Path, recog: dict[str, str], agents: list[int], episodes: int,
                    seed: int, csv_path: str | Path, device: str = "cpu", progress: bool = True,
                    metadata: dict | None = None):
@@ -134,12 +157,9 @@ def collect_curves(cfg: EnvConfig, decision: str | Path, recog: dict[str, str], 
     from tqdm import tqdm
 
     from ..analysis.recognition import CURVE_COLUMNS, read_curves
-    from ..env import SVOEnv
     from ..evaluate import run_episode
-    from ..learned import load_learned
     from ..metrics import CsvLog, recognition_errors, run_metadata
     from ..svo_sources import neighbour_slots
-    from .source import RecognitionSource
 
     agents = list(agents)
     _check_plan(agents, episodes)
@@ -148,14 +168,8 @@ def collect_curves(cfg: EnvConfig, decision: str | Path, recog: dict[str, str], 
         raise ConfigError("--recog: give at least one LABEL=PATH")
     csv_path = Path(csv_path)
     partial = csv_path.with_name(csv_path.name + ".partial")
-    env = SVOEnv(cfg)
+    env, policy, manifest, scenario, recog_meta, sources = _open_collection(cfg, decision, recog, device, seed, episodes)
     try:
-        policy, _, manifest = load_learned(decision, env, device, deterministic=True)
-        scenario = env.scenario.name
-        recog_meta = _check_recognition(recog, scenario, manifest["sha256"])
-        sources = {v: RecognitionSource(p, device=device) for v, p in recog.items()}
-        for src in sources.values():  # before the CSV is opened: no episode of a network's own dataset
-            src.check_held_out(seed, episodes, scenario)
         meta = run_metadata(decision=str(decision), checkpoint=str(decision), checkpoint_sha256=manifest["sha256"],
                             method=policy.name, recog=recog, recog_sha256={v: r["sha256"] for v, r in recog_meta.items()},
                             recog_same_decision_policy={v: r["same_decision_policy"] for v, r in recog_meta.items()},
@@ -203,22 +217,16 @@ def collect_episode_trace(cfg: EnvConfig, decision: str | Path, variant: str, re
     Written atomically (to CSV.partial, renamed when the episode is over); returns it as a DataFrame.
     `sumo-svo plot recog-episode` draws it from the CSV alone."""
     from ..analysis.recognition import TRACE_COLUMNS, read_trace
-    from ..env import SVOEnv
     from ..evaluate import run_episode
-    from ..learned import load_learned
     from ..metrics import CsvLog, recognition_errors, run_metadata
     from ..svo_sources import neighbour_slots
-    from .source import RecognitionSource
 
     csv_path = Path(csv_path)
     partial = csv_path.with_name(csv_path.name + ".partial")
-    env = SVOEnv(cfg)
+    env, policy, manifest, scenario, recog_meta, sources = _open_collection(cfg, decision, {variant: str(recog_path)},
+                                                                            device, seed, 1)
     try:
-        policy, _, manifest = load_learned(decision, env, device, deterministic=True)
-        scenario = env.scenario.name
-        recog_meta = _check_recognition({variant: str(recog_path)}, scenario, manifest["sha256"])
-        src = RecognitionSource(str(recog_path), device=device)
-        src.check_held_out(seed, 1, scenario)
+        src = sources[variant]
         src.reset(seed)
         meta = run_metadata(decision=str(decision), checkpoint=str(decision), checkpoint_sha256=manifest["sha256"],
                             method=policy.name, recog={variant: str(recog_path)},
