@@ -194,10 +194,12 @@ def test_a_grid_that_trains_nothing_skips_what_is_neither_there_nor_committed(tm
     grid.methods, grid.sources = ["ownsvo", "macad"], {}
     p = plan(grid.validate(), COMMANDS, tmp_path / "runs", tmp_path / "nothing", 1, 100)
     assert p.tasks == [] and p.skipped == ["bottleneck-ownsvo-sparse-s0", "bottleneck-macad-sparse-s0"]
-    # the default recipe is the scenario's default layout: the bottleneck's MACAD there is committed, the others are not
-    grid.recipes = {"default": []}
+    # the default recipe is the scenario's default layout: the bottleneck's ownsvo and MACAD there are committed,
+    # CoPO is not
+    grid.recipes, grid.methods = {"default": []}, ["ownsvo", "macad", "copo"]
     p = plan(grid.validate(), COMMANDS, tmp_path / "runs", ROOT / "checkpoints", 1, 100)
-    assert [t.name for t in p.tasks] == ["bottleneck-macad-s0 evaluation"] and p.skipped == ["bottleneck-ownsvo-s0"]
+    assert [t.name for t in p.tasks] == ["bottleneck-ownsvo-s0 evaluation", "bottleneck-macad-s0 evaluation"]
+    assert p.skipped == ["bottleneck-copo-s0"]
     assert all("not trained" in note for _, note in p.notes)
     with pytest.raises(ConfigError, match=r"\[sources\] copo"):
         Grid(methods=["macad"], sources={"copo": ["noise"]}).validate()
