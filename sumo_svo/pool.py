@@ -160,6 +160,7 @@ class Pool:
         if workers < 1:
             raise ConfigError(f"--workers/--jobs {workers}: need at least 1")
         self.workers = workers
+        self._signals: _Signals | None = None  # while `run` runs
 
     # backend
     def _start(self, task: Task) -> None:
@@ -175,7 +176,7 @@ class Pool:
     def _blocking(self, fn: Callable, *args, **kwargs):
         """Call the backend's blocking wait `fn`, during which a stop signal wakes the caller (`_Wake`); the
         backend calls it before it changes any state, so a wake loses nothing."""
-        sig = getattr(self, "_signals", None)
+        sig = self._signals
         if sig is None:
             return fn(*args, **kwargs)
         sig.waiting = True

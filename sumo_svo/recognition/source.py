@@ -81,7 +81,8 @@ class RecognitionSource:
         return self.net(batch).cpu().numpy().astype(np.float32)
 
     def _refuse_seen_episode(self) -> None:
-        self._refuse(self.manifest, int(self._seed), 1) if self._seed is not None else None
+        if self._seed is not None:
+            self._refuse(self.manifest, int(self._seed), 1)
 
     def _refuse(self, manifest: dict, first_seed: int, episodes: int) -> None:
         data = manifest.get("dataset") or {}
