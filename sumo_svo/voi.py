@@ -91,6 +91,32 @@ def evaluate_sources(cfg: EnvConfig, checkpoint: str, sources: list[str], episod
         env.close()
 
 
+def check_csv_held_out(out: Path, sources: list[str], scenario: str) -> None:
+    """A report recomputed from CSVs holds to the rule an evaluation does: a recognition source's CSV whose
+    episode seeds overlap that network's dataset (on the same map) is refused, before any report is written."""
+    from .recognition import source as _recog  # noqa: F401 (registers recog:PATH and recog-mean:PATH)
+    from .svo_sources import check_held_out, parse_source
+
+    for spec in sources:
+        src = parse_source(spec)
+        if getattr(src, "check_held_out", None) is None:
+            continue
+        seeds = _read(out, spec)[0]["seed"].astype(int)
+        for run in _seed_runs(sorted(set(seeds))):
+            check_held_out(src, run[0], len(run), scenario)
+
+
+def _seed_runs(seeds: list[int]) -> list[list[int]]:
+    """Sorted distinct seeds cut into runs of consecutive ones ([0, 1, 2, 7] -> [[0, 1, 2], [7]])."""
+    runs: list[list[int]] = []
+    for s in seeds:
+        if runs and s == runs[-1][-1] + 1:
+            runs[-1].append(s)
+        else:
+            runs.append([s])
+    return runs
+
+
 def _read(out: Path, source: str):
     import pandas as pd
 
@@ -241,7 +267,9 @@ def run_voi(cfg: EnvConfig, checkpoint: str, sources: list[str], episodes: int, 
                           "into different --out folders (or give the checkpoints distinct folder names)")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    if not from_csv:
+    if from_csv:
+        check_csv_held_out(out, sources, cfg.scenario)
+    else:
         evaluate_sources(cfg, checkpoint, sources, episodes, seed, out, device, progress, reuse, metadata)
     text, numbers = report(out, sources, cfg.decision_dt, window, resamples, title=str(checkpoint))
     from .checkpoint import atomic_write_bytes

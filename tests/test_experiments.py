@@ -126,6 +126,53 @@ def test_sigterm_to_the_caller_stops_the_local_workers_after_they_save(tmp_path)
     assert seen == [("quick", "done"), ("long", "stopped")]
 
 
+def interrupted_saving_task(folder: str) -> None:
+    """A pool task shaped like a training under Ray: a cancel arrives as KeyboardInterrupt (raised between
+    Python steps, as in a training's loop; one long C call would defer it); it saves, then stops."""
+    import time
+
+    from sumo_svo.pool import TaskStopped
+
+    Path(folder, "started").write_text("")
+    deadline = time.monotonic() + 60
+    try:
+        while time.monotonic() < deadline:
+            time.sleep(0.01)
+    except KeyboardInterrupt:
+        Path(folder, "saved").write_text("1")
+        raise TaskStopped("saved") from None
+
+
+def test_sigterm_to_the_caller_cancels_the_ray_tasks_which_save_and_stop(tmp_path, local_ray):
+    """`kill PID` of a sweep on Ray: the caller cancels its running tasks (a KeyboardInterrupt in each, as a
+    Ctrl-C gives a local worker), reports them stopped, starts nothing new and gets its own handling back."""
+    import signal
+    import threading
+    import time
+
+    def kill_when_started():
+        while not (tmp_path / "started").exists():
+            time.sleep(0.01)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    import sys
+
+    from ray import cloudpickle
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the Ray worker cannot import this test module
+    before = signal.getsignal(signal.SIGTERM)
+    threading.Thread(target=kill_when_started, daemon=True).start()
+    with make_pool(1, local_ray) as pool:
+        outcomes = list(pool.run([Task("train", interrupted_saving_task, (str(tmp_path),)),
+                                  Task("next", math.sqrt, (4.0,))]))
+    assert [(o.task.name, o.status, o.attempts) for o in outcomes] == [("train", "stopped", 1)]
+    deadline = time.monotonic() + 30  # the cancelled worker finishes its handler on its own time
+    while not (tmp_path / "saved").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert (tmp_path / "saved").read_text() == "1"
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
 def test_the_ray_pool_gives_the_local_pools_outcomes(tmp_path, local_ray):
     with make_pool(2, local_ray) as pool:
         assert type(pool).__name__ == "RayPool"

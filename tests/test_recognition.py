@@ -260,3 +260,38 @@ def test_an_evaluation_on_a_recognition_datasets_episodes_is_refused_before_it_w
                  "--out", str(tmp_path / "voi"), "--quiet"]) == 2  # the seed default 0
     assert "episode seeds 0..4" in capsys.readouterr().err and not (tmp_path / "voi" / "eval-true.csv").exists()
     RecognitionSource(str(recog)).check_held_out(0, 200, "merge")  # another map: nothing shared
+
+
+def test_a_voi_report_recomputed_from_csvs_refuses_a_recognition_sources_own_episodes(tmp_path, capsys):
+    """`voi --from-csv` holds to the held-out rule too: the committed TrueSVO evaluation's CSVs, relabelled as
+    a recog source's, give no report when their seeds are moved onto the committed bottleneck network's
+    dataset (seeds 0..289); at their own held-out seeds (100000..100199) they give one."""
+    import pandas as pd
+
+    from sumo_svo.cli import main
+    from sumo_svo.voi import slug
+
+    recog = ROOT / "checkpoints" / "recog-bottleneck-full" / "best.pt"
+    decision = ROOT / "checkpoints" / "bottleneck-truesvo-s0" / "best.pt"
+    committed = ROOT / "docs" / "results" / "stage1" / "bottleneck-truesvo-s0" / "voi"
+    sources = ["true", f"recog:{recog}"]
+
+    def write(name: str, seed_shift: int):
+        out = tmp_path / name
+        out.mkdir()
+        episodes = pd.read_csv(committed / "eval-true.csv", comment="#")
+        episodes["seed"] += seed_shift
+        for spec in sources:
+            episodes.to_csv(out / f"eval-{slug(spec)}.csv", index=False)
+            (out / f"agents-{slug(spec)}.csv").write_bytes((committed / "agents-true.csv").read_bytes())
+        return out
+
+    args = ["voi", "--checkpoint", str(decision), "--episodes", "200", "--sources", *sources, "--from-csv",
+            "--resamples", "100", "--quiet"]
+    seen = write("seen", -100000 + 90)  # seeds 90..289
+    assert main([*args, "--out", str(seen)]) == 2
+    assert "episode seeds 90..289 (of 90..289) are among the 290 episodes (seeds 0..289)" in capsys.readouterr().err
+    assert not (seen / "voi.md").exists()
+    held_out = write("held-out", 0)
+    assert main([*args, "--out", str(held_out)]) == 0
+    assert "| `true` | 87.7 [" in (held_out / "voi.md").read_text()  # the committed report's row
