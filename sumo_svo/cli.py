@@ -801,6 +801,25 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--dry-run", action="store_true", help="print the plan and stop")
     p.set_defaults(func=cmd_reproduce)
 
+    p = sub.add_parser("keep", help="copy finished run folders into the repository (checkpoints/<name>/, their "
+                                    "evaluations into --results/<name>/), where the sweep and the README find them")
+    p.add_argument("runs", nargs="+", help="run folders (e.g. runs/stage1/bottleneck-truesvo-s1)")
+    p.add_argument("--checkpoints", default="checkpoints", help="where the checkpoints go (default checkpoints)")
+    p.add_argument("--results", help="where the evaluations (eval-*.csv, voi/) go, e.g. docs/results/stage1")
+    p.add_argument("--force", action="store_true", help="replace kept files that differ from the run's")
+    p.add_argument("--unfinished", action="store_true", help="keep a decision run that has no final.pt yet")
+    p.set_defaults(func=cmd_keep)
+
+
+def cmd_keep(args: argparse.Namespace) -> int:
+    from .experiments.keep import keep_run
+
+    for folder in args.runs:
+        kept = keep_run(folder, args.checkpoints, args.results, force=args.force, unfinished=args.unfinished)
+        print(f"{kept.name}: {len(kept.written)} file(s) written, {len(kept.unchanged)} already the same"
+              + "".join(f"\n  {p}" for p in kept.written))
+    return 0
+
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from .experiments.reproduce import Suite, print_plan, reproduce

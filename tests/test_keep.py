@@ -1,0 +1,81 @@
+"""`sumo-svo keep`: a finished run folder into checkpoints/ (and its evaluations into a results folder),
+never losing data: an unfinished, locked or conflicting run is refused with the reason; keeping twice is a
+no-op."""
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+from sumo_svo.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+COMMITTED = ROOT / "checkpoints" / "bottleneck-truesvo-s0"
+EVALUATED = ROOT / "docs" / "results" / "stage1" / "bottleneck-truesvo-s0"
+
+
+def a_finished_run(tmp_path: Path) -> Path:
+    """A run folder as training and the sweep leave it: the committed run's files, its evaluations, and the
+    big things that are not kept (replay memory, intermediate checkpoints)."""
+    run = tmp_path / "runs" / "bottleneck-truesvo-s0"
+    shutil.copytree(COMMITTED, run)
+    shutil.copy(EVALUATED / "eval-200.csv", run / "eval-200.csv")
+    (run / "voi").mkdir()
+    for name in ("eval-true.csv", "voi.md"):
+        shutil.copy(EVALUATED / "voi" / name, run / "voi" / name)
+    (run / "buffer").mkdir()
+    (run / "buffer" / "memory.npz").write_bytes(b"replay")
+    (run / "ckpt-000050000.pt").write_bytes(b"intermediate")
+    return run
+
+
+def test_a_finished_run_is_kept_once_and_a_second_keep_changes_nothing(tmp_path, capsys):
+    run = a_finished_run(tmp_path)
+    ckpts, results = tmp_path / "checkpoints", tmp_path / "results"
+    args = ["keep", str(run), "--checkpoints", str(ckpts), "--results", str(results)]
+    assert main(args) == 0
+    assert "10 file(s) written, 0 already the same" in capsys.readouterr().out
+    assert sorted(p.name for p in (ckpts / run.name).iterdir()) == sorted(p.name for p in COMMITTED.iterdir())
+    for p in COMMITTED.iterdir():
+        assert (ckpts / run.name / p.name).read_bytes() == p.read_bytes(), p.name
+    assert (results / run.name / "eval-200.csv").read_bytes() == (EVALUATED / "eval-200.csv").read_bytes()
+    assert sorted(p.name for p in (results / run.name / "voi").iterdir()) == ["eval-true.csv", "voi.md"]
+    assert not (ckpts / run.name / "buffer").exists() and not list((ckpts / run.name).glob("ckpt-*"))
+    assert main(args) == 0
+    assert "0 file(s) written, 10 already the same" in capsys.readouterr().out
+
+
+def test_keep_refuses_what_would_lose_data_and_says_how_to_go_on(tmp_path, capsys):
+    run = a_finished_run(tmp_path)
+    ckpts = tmp_path / "checkpoints"
+    assert main(["keep", str(run), "--checkpoints", str(ckpts)]) == 0
+    capsys.readouterr()
+    kept_log = (ckpts / run.name / "train.csv").read_bytes()
+
+    with open(run / "train.csv", "a") as fh:  # the run went on (or another run has this name)
+        fh.write("more\n")
+    assert main(["keep", str(run), "--checkpoints", str(ckpts)]) == 2
+    err = capsys.readouterr().err
+    assert "would replace files that differ from the run's" in err and "train.csv" in err and "--force" in err
+    assert (ckpts / run.name / "train.csv").read_bytes() == kept_log  # untouched, nothing half-written
+    assert main(["keep", str(run), "--checkpoints", str(ckpts), "--force"]) == 0
+    assert (ckpts / run.name / "train.csv").read_bytes() == (run / "train.csv").read_bytes()
+    capsys.readouterr()
+
+    (run / "final.pt").unlink()  # training has not finished
+    assert main(["keep", str(run), "--checkpoints", str(tmp_path / "other")]) == 2
+    assert "unfinished (no final.pt): resume it" in capsys.readouterr().err and not (tmp_path / "other").exists()
+    assert main(["keep", str(run), "--checkpoints", str(tmp_path / "other"), "--unfinished"]) == 0
+    capsys.readouterr()
+
+    (run / ".lock").write_text(str(os.getppid()))  # a live process writes there
+    assert main(["keep", str(run), "--checkpoints", str(tmp_path / "third"), "--unfinished"]) == 2
+    assert f"locked by pid {os.getppid()}" in capsys.readouterr().err and not (tmp_path / "third").exists()
+    assert (run / ".lock").read_text() == str(os.getppid())  # another job's lock is left alone
+    (run / ".lock").unlink()
+
+    (run / "best.pt").unlink()
+    assert main(["keep", str(run), "--checkpoints", str(ckpts)]) == 2
+    assert "has no best.pt" in capsys.readouterr().err
+    assert main(["keep", str(tmp_path / "nowhere")]) == 2
+    assert "no such run folder" in capsys.readouterr().err
