@@ -107,7 +107,8 @@ def locked_setup(folder: Path, setup: Callable[[], None]) -> RunLock:
 class StopFlag:
     """Turns SIGINT/SIGTERM into a graceful stop; a second SIGINT raises KeyboardInterrupt."""
 
-    def __init__(self):
+    def __init__(self, unit: str = "decision"):
+        self.unit = unit  # what the job finishes before it saves ("decision", "update")
         self.requested = False
         self._old = {}
 
@@ -120,7 +121,7 @@ class StopFlag:
         if self.requested and signum == signal.SIGINT:
             raise KeyboardInterrupt
         self.requested = True
-        print(f"\n[sumo-svo] {signal.Signals(signum).name}: finishing this decision, then saving a checkpoint", file=sys.stderr, flush=True)
+        print(f"\n[sumo-svo] {signal.Signals(signum).name}: finishing this {self.unit}, then saving a checkpoint", file=sys.stderr, flush=True)
 
     def __exit__(self, *exc) -> None:
         for sig, old in self._old.items():

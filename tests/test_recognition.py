@@ -123,6 +123,46 @@ def test_training_on_a_learnable_synthetic_dataset_beats_the_constant_predictor(
         load_recognition(tmp_path / "run" / "best.pt", static_table=static, variant="wo-map")
 
 
+@pytest.mark.sumo  # loads the bottleneck's network for the static table
+def test_sigterm_stops_recognition_training_with_a_checkpoint_and_the_resumed_run_is_the_uninterrupted_one(tmp_path):
+    """SIGTERM (a sweep stopped, `kill`) mid-way between validations: the update in hand finishes, latest.pt
+    holds it (not the last validation's), the run stops resumably, and resuming gives the weights of a run
+    that was never stopped."""
+    import os
+    import signal
+
+    from sumo_svo.checkpoint import load
+    from sumo_svo.recognition.train import RecognitionTrainer
+
+    synthetic_dataset(tmp_path / "data", episodes=40)
+    model = RecognitionModelConfig(variant="full", d_token=16, point_hidden=16, heads=2, decoder_hidden=32)
+    cfg = RecognitionTrainConfig(model=model, batch_size=32, updates=160, eval_every=100, patience=5)
+    RecognitionTrainer(cfg, tmp_path / "data", tmp_path / "whole", progress=False).run()
+
+    before = signal.getsignal(signal.SIGTERM)
+    trainer = RecognitionTrainer(cfg, tmp_path / "data", tmp_path / "stopped", progress=False)
+    step = trainer.opt.step
+
+    def step_then_kill(*args, **kwargs):
+        out = step(*args, **kwargs)
+        if trainer.updates == 122:  # becomes update 123 once this step is counted
+            os.kill(os.getpid(), signal.SIGTERM)
+        return out
+
+    trainer.opt.step = step_then_kill
+    with pytest.raises(KeyboardInterrupt):
+        trainer.run()
+    assert signal.getsignal(signal.SIGTERM) is before
+    state, manifest = load(tmp_path / "stopped" / "latest.pt")
+    assert manifest["updates"] == 123 and not (tmp_path / "stopped" / ".lock").exists()
+    resumed = RecognitionTrainer(cfg, tmp_path / "data", tmp_path / "stopped", resume=True, progress=False).run()
+    assert resumed["updates"] == 160
+    whole, _ = load(tmp_path / "whole" / "latest.pt")
+    again, _ = load(tmp_path / "stopped" / "latest.pt")
+    for name, weights in whole["model"].items():
+        assert torch.equal(weights, again["model"][name]), name
+
+
 def test_dataset_round_trip_and_bad_datasets(tmp_path):
     synthetic_dataset(tmp_path / "d", episodes=10, per_episode=2)
     data, manifest = load_dataset(tmp_path / "d")

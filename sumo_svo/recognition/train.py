@@ -27,6 +27,7 @@ from .. import checkpoint as ckpt
 from ..config import ConfigError, RecognitionTrainConfig
 from ..metrics import CsvLog, run_metadata, truncate_rows
 from ..nn.recognition import RecognitionNetwork
+from ..runs import StopFlag
 from ..tensors import observation_tensors
 from .dataset import load_dataset
 
@@ -176,8 +177,9 @@ class RecognitionTrainer:
                    mininterval=0.5 if sys.stderr.isatty() else 30.0)
         t0, u0 = time.perf_counter(), self.updates
         run_sq, run_n = 0.0, 0.0
+        stop = StopFlag("update").__enter__()  # SIGINT/SIGTERM: finish this update, save latest.pt, stop (resumable)
         try:
-            while self.updates < cfg.updates and not self.stopped_early:
+            while self.updates < cfg.updates and not self.stopped_early and not stop.requested:
                 rows = self.train_rows[self.rng.integers(0, len(self.train_rows), cfg.batch_size)]
                 b = batch_to_torch(self.data, rows, self.device)
                 sq, _, n = masked_errors(self.net(b), b)
@@ -208,12 +210,15 @@ class RecognitionTrainer:
                     self._save("latest.pt", full=True)
                     bar.set_postfix(val_mae=f"{mae:.4f}", best=f"{self.best:.4f}", chance=f"{self.baselines['chance_0.5']:.3f}",
                                     sps=f"{rate:.0f}", refresh=False)
+            if stop.requested:
+                raise KeyboardInterrupt
         except KeyboardInterrupt:
-            self._save("latest.pt", full=True)  # Ctrl-C: keep the updates since the last validation
-            print(f"\n[sumo-svo] interrupted at {self.updates} updates; latest.pt written, --resume continues",
+            self._save("latest.pt", full=True)  # keep the updates since the last validation
+            print(f"\n[sumo-svo] stopped at {self.updates} updates; latest.pt written, --resume continues",
                   file=sys.stderr)
             raise
         finally:
+            stop.__exit__(None, None, None)
             bar.close()
             self.log.close()
             self.lock.release()
