@@ -795,6 +795,8 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--scenarios", nargs="+", help="only these scenarios")
     p.add_argument("--methods", nargs="+", help="only these methods")
     p.add_argument("--checkpoints", default="checkpoints", help="the committed runs evaluated without --train")
+    p.add_argument("--runs", help="Table I's run folders (default OUT/runs); the --runs of an earlier sweep reuses "
+                                  "its runs and evaluations")
     p.add_argument("--jobs", "--workers", dest="workers", type=int, default=2, help="tasks at a time (default 2)")
     p.add_argument("--ray-address", metavar="auto|HOST:PORT|local", help="run the tasks on Ray (as sweep)")
     p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples of the tables")
@@ -839,11 +841,13 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             args.resamples = 1000
     suite = suite.validate()
     out = Path(args.out or ("out/reproduce-quick" if args.quick else "out/reproduce"))
-    print_plan(suite, out, args.train)
+    runs = Path(args.runs) if args.runs else None
+    print_plan(suite, out, args.train, runs=runs)
     if args.dry_run:
         return 0
     with make_pool(args.workers, args.ray_address) as pool:
-        return reproduce(suite, Commands(main, train_config_of), pool, out, args.checkpoints, args.train, args.resamples)
+        return reproduce(suite, Commands(main, train_config_of), pool, out, args.checkpoints, args.train, args.resamples,
+                         runs=runs)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:

@@ -70,3 +70,15 @@ def test_a_tiny_suite_trains_then_writes_every_table_and_figure(tmp_path, monkey
     assert read_metadata(runs / "bottleneck-copo-tiny-s0" / "voi" / "eval-none.csv")["ego_input"] == learned
     assert read_metadata(out / "fig3" / "bottleneck-copo-tiny-s0" / "eval-svo1.csv")["ego_input"] == "lcf:1,0"
     assert "ego_input" not in read_metadata(out / "fig3" / "bottleneck-macad-tiny-s0" / "eval-svo1.csv")
+
+    # The same suite pointed at those run folders (`--runs` of an earlier sweep): nothing is trained or
+    # evaluated again, and Table I comes out the same from the same CSVs.
+    csvs = sorted(runs.rglob("voi/eval-*.csv"))
+    stamps = {p: p.stat().st_mtime_ns for p in csvs}
+    again = tmp_path / "again"
+    with LocalPool(2) as pool:
+        assert reproduce(suite, Commands(main, train_config_of), pool, again, checkpoints=None, resamples=100,
+                         runs=runs) == 0
+    assert {p: p.stat().st_mtime_ns for p in csvs} == stamps and not (again / "runs").exists()
+    assert (again / "table1-bottleneck.md").read_text() == table
+    assert f"under {runs}/" in (again / "README.md").read_text()

@@ -13,8 +13,9 @@ The suite is a TOML file (grids/reproduce.toml):
 
 Phases, each through the pool (local processes or Ray), each resumable (evaluations are reused when their
 CSVs already hold them):
-1. the sweep of [table1] into <out>/runs (committed runs of the same recipe are evaluated, not trained;
-   with `train`, every run is trained into <out>/runs first, committed ones ignored);
+1. the sweep of [table1] into <out>/runs, or the `runs` folder given (committed runs of the same recipe are
+   evaluated, not trained; with `train`, every run is trained there first, committed ones ignored; the run
+   folders of an earlier sweep given as `runs` are used as they are, their evaluations reused);
 2. Fig. 3: `sumo-svo shared-svo` of each [fig3] method's run, and Figs. 4-5: `sumo-svo recog-curves` of the
    [figs45] decision run with every variant;
 3. the tables and figures from the CSVs: <out>/table1-<scenario>.md, fig3-<scenario>.{md,png},
@@ -239,7 +240,7 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
             draw_episode_csv(trace, out / f"figs45-{name}-episode.png")
             written.append(out / f"figs45-{name}-episode.png")
     index = ["# make reproduce: what was regenerated", "",
-             "Every file below is made from the per-episode CSVs under runs/, fig3/ and figs45/ alone.", ""]
+             f"Every file below is made from the per-episode CSVs under {_under(runs, out)}, fig3/ and figs45/ alone.", ""]
     index += [f"- {p.relative_to(out)}" for p in written]
     if notes:
         index += ["", "Not made, and why:", *[f"- {n}" for n in notes]]
@@ -247,11 +248,21 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
     return written
 
 
+def _under(path: Path, out: Path) -> str:
+    """`path` as the index names it: relative to `out` when inside it."""
+    try:
+        return str(path.resolve().relative_to(out.resolve())) + "/"
+    except ValueError:
+        return str(path) + "/"
+
+
 def reproduce(suite: Suite, commands: Commands, pool: Pool, out: str | Path, checkpoints: str | Path | None = "checkpoints",
-              train: bool = False, resamples: int = 10_000) -> int:
-    """Run the suite's three phases on `pool` into `out`; returns the exit status (0: all made)."""
+              train: bool = False, resamples: int = 10_000, runs: str | Path | None = None) -> int:
+    """Run the suite's three phases on `pool` into `out`; returns the exit status (0: all made). Table I's run
+    folders are `runs` (default `out`/runs): given the folder of an earlier sweep, its trained runs are used
+    and its evaluations reused where they hold exactly Table I's (the same checkpoint, episodes and seeds)."""
     out = Path(out)
-    runs = out / "runs"
+    runs = Path(runs) if runs is not None else out / "runs"
     suite.table1.train = train
     ckpts = None if (train or checkpoints is None) else Path(checkpoints).resolve()
     _say(f"reproduce: table I ({'training first' if train else 'from ' + str(checkpoints)}) into {runs}")
@@ -278,10 +289,10 @@ def reproduce(suite: Suite, commands: Commands, pool: Pool, out: str | Path, che
     return 1 if failed else status
 
 
-def print_plan(suite: Suite, out: Path, train: bool, file=sys.stdout) -> None:
+def print_plan(suite: Suite, out: Path, train: bool, file=sys.stdout, runs: Path | None = None) -> None:
     g = suite.table1
     print(f"table I: {g.methods} x {g.scenarios} x seeds {g.seeds}, {g.episodes} episodes from {g.eval_seed}"
-          f"{', trained first' if train else ''} -> {out / 'runs'}", file=file)
+          f"{', trained first' if train else ''} -> {runs if runs is not None else out / 'runs'}", file=file)
     print(f"fig 3: {suite.fig3_methods}, seed {suite.fig3_seed}, values {suite.fig3_values}, {suite.fig3_episodes} episodes",
           file=file)
     print(f"figs 4-5: {suite.figs45_method} seed {suite.figs45_seed}, variants {list(suite.figs45_variants)}, "
