@@ -817,7 +817,7 @@ def cmd_keep(args: argparse.Namespace) -> int:
     from .experiments.keep import keep_run
 
     for folder in args.runs:
-        kept = keep_run(folder, args.checkpoints, args.results, force=args.force, unfinished=args.unfinished)
+        kept = keep_run(folder, args.checkpoints, args.results, force=args.force, allow_unfinished=args.unfinished)
         print(f"{kept.name}: {len(kept.written)} file(s) written, {len(kept.unchanged)} already the same"
               + "".join(f"\n  {p}" for p in kept.written))
     return 0

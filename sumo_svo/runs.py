@@ -11,6 +11,7 @@ import json
 import os
 import signal
 import sys
+import threading
 from pathlib import Path
 from typing import Any, Callable
 
@@ -88,7 +89,22 @@ class RunLock:
         raise OutputDirLockedError(f"cannot lock {folder}")
 
     def release(self) -> None:
-        self.path.unlink(missing_ok=True)
+        """Remove the lock file if it is still this process's (a job that reclaimed it keeps its own)."""
+        try:
+            if int(self.path.read_text().strip() or 0) == os.getpid():
+                self.path.unlink(missing_ok=True)
+        except (OSError, ValueError):
+            pass
+
+
+def lock_holder(folder: Path) -> int | None:
+    """The pid of the live process that holds `folder`'s run lock (this process included), or None; it
+    only looks, and never takes or removes the lock."""
+    try:
+        pid = int((Path(folder) / ".lock").read_text().strip() or 0)
+    except (OSError, ValueError):
+        return None
+    return pid if pid and _pid_alive(pid) else None
 
 
 def locked_setup(folder: Path, setup: Callable[[], None]) -> RunLock:
@@ -113,8 +129,9 @@ class StopFlag:
         self._old = {}
 
     def __enter__(self) -> "StopFlag":
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._old[sig] = signal.signal(sig, self._handle)
+        if threading.current_thread() is threading.main_thread():  # signal handlers live in the main thread only
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._handle)
         return self
 
     def _handle(self, signum, frame) -> None:

@@ -101,9 +101,15 @@ def check_csv_held_out(out: Path, sources: list[str], scenario: str) -> None:
         src = parse_source(spec)
         if getattr(src, "check_held_out", None) is None:
             continue
-        seeds = _read(out, spec)[0]["seed"].astype(int)
-        for run in _seed_runs(sorted(set(seeds))):
-            check_held_out(src, run[0], len(run), scenario)
+        episodes = _read(out, spec)[0]
+        if "seed" not in episodes or episodes["seed"].isna().any():
+            raise ConfigError(f"{out / f'eval-{slug(spec)}.csv'}: no episode seed in every row, so its episodes cannot "
+                              "be checked against the recognition dataset's; evaluate again without --from-csv")
+        maps = episodes["scenario"] if "scenario" in episodes else episodes["seed"].map(lambda _: scenario)
+        by_map = episodes.groupby(maps)["seed"]
+        for name, seeds in by_map:  # the map each episode ran on, as the CSV says
+            for run in _seed_runs(sorted(set(seeds.astype(int)))):
+                check_held_out(src, run[0], len(run), str(name))
 
 
 def _seed_runs(seeds: list[int]) -> list[list[int]]:

@@ -165,11 +165,9 @@ def test_sigterm_to_the_caller_cancels_the_ray_tasks_which_save_and_stop(tmp_pat
     with make_pool(1, local_ray) as pool:
         outcomes = list(pool.run([Task("train", interrupted_saving_task, (str(tmp_path),)),
                                   Task("next", math.sqrt, (4.0,))]))
+    cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
     assert [(o.task.name, o.status, o.attempts) for o in outcomes] == [("train", "stopped", 1)]
-    deadline = time.monotonic() + 30  # the cancelled worker finishes its handler on its own time
-    while not (tmp_path / "saved").exists() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert (tmp_path / "saved").read_text() == "1"
+    assert (tmp_path / "saved").read_text() == "1"  # the outcome comes once the task's handler has saved
     assert signal.getsignal(signal.SIGTERM) is before
 
 
@@ -248,6 +246,17 @@ def test_a_grid_that_trains_nothing_skips_what_is_neither_there_nor_committed(tm
     assert [t.name for t in p.tasks] == ["bottleneck-ownsvo-s0 evaluation", "bottleneck-macad-s0 evaluation"]
     assert p.skipped == ["bottleneck-copo-s0"]
     assert all("not trained" in note for _, note in p.notes)
+    # A run folder of its own is used as it is: finished, it is evaluated (no training task, not even a
+    # resume); cut off before its budget, it is listed, not trained further.
+    import shutil
+
+    shutil.copytree(ROOT / "checkpoints" / "bottleneck-ownsvo-s0", tmp_path / "runs" / "bottleneck-ownsvo-s0")
+    (tmp_path / "runs" / "bottleneck-copo-s0").mkdir(parents=True)
+    shutil.copy(ROOT / "checkpoints" / "bottleneck-ownsvo-s0" / "config.json", tmp_path / "runs" / "bottleneck-copo-s0")
+    p = plan(grid.validate(), COMMANDS, tmp_path / "runs", ROOT / "checkpoints", 1, 100)
+    assert [t.name for t in p.tasks] == ["bottleneck-ownsvo-s0 evaluation", "bottleneck-macad-s0 evaluation"]
+    assert str(tmp_path / "runs" / "bottleneck-ownsvo-s0" / "best.pt") in p.tasks[0].args[1]
+    assert p.skipped == ["bottleneck-copo-s0"] and any("bottleneck-copo-s0: unfinished" in n for _, n in p.notes)
     with pytest.raises(ConfigError, match=r"\[sources\] copo"):
         Grid(methods=["macad"], sources={"copo": ["noise"]}).validate()
 

@@ -54,28 +54,69 @@ def test_keep_refuses_what_would_lose_data_and_says_how_to_go_on(tmp_path, capsy
 
     with open(run / "train.csv", "a") as fh:  # the run went on (or another run has this name)
         fh.write("more\n")
+    (ckpts / run.name / "stale.txt").write_text("of the kept run only")
     assert main(["keep", str(run), "--checkpoints", str(ckpts)]) == 2
     err = capsys.readouterr().err
     assert "would replace files that differ from the run's" in err and "train.csv" in err and "--force" in err
     assert (ckpts / run.name / "train.csv").read_bytes() == kept_log  # untouched, nothing half-written
     assert main(["keep", str(run), "--checkpoints", str(ckpts), "--force"]) == 0
     assert (ckpts / run.name / "train.csv").read_bytes() == (run / "train.csv").read_bytes()
+    assert not (ckpts / run.name / "stale.txt").exists()  # replaced whole: no file of the old kept run is left
+    assert not list(ckpts.glob(".*keep-*"))  # no staging folder left behind
     capsys.readouterr()
 
     (run / "final.pt").unlink()  # training has not finished
     assert main(["keep", str(run), "--checkpoints", str(tmp_path / "other")]) == 2
-    assert "unfinished (no final.pt): resume it" in capsys.readouterr().err and not (tmp_path / "other").exists()
+    assert "unfinished (a decision run without final.pt): resume it" in capsys.readouterr().err
+    assert not (tmp_path / "other").exists()
     assert main(["keep", str(run), "--checkpoints", str(tmp_path / "other"), "--unfinished"]) == 0
     capsys.readouterr()
 
-    (run / ".lock").write_text(str(os.getppid()))  # a live process writes there
-    assert main(["keep", str(run), "--checkpoints", str(tmp_path / "third"), "--unfinished"]) == 2
-    assert f"locked by pid {os.getppid()}" in capsys.readouterr().err and not (tmp_path / "third").exists()
-    assert (run / ".lock").read_text() == str(os.getppid())  # another job's lock is left alone
+    for holder in (os.getppid(), os.getpid()):  # a live process (this one included) writes there
+        (run / ".lock").write_text(str(holder))
+        assert main(["keep", str(run), "--checkpoints", str(tmp_path / "third")]) == 2
+        err = capsys.readouterr().err
+        assert f"held by the live process {holder}" in err and "unfinished" not in err  # the lock is checked first
+        assert (run / ".lock").read_text() == str(holder) and not (tmp_path / "third").exists()  # left alone
+    (run / ".lock").write_text("999999999")  # a dead process's lock does not stand in the way, and stays
+    assert main(["keep", str(run), "--checkpoints", str(tmp_path / "third"), "--unfinished"]) == 0
+    assert (run / ".lock").read_text() == "999999999"
     (run / ".lock").unlink()
+    capsys.readouterr()
 
     (run / "best.pt").unlink()
     assert main(["keep", str(run), "--checkpoints", str(ckpts)]) == 2
     assert "has no best.pt" in capsys.readouterr().err
     assert main(["keep", str(tmp_path / "nowhere")]) == 2
     assert "no such run folder" in capsys.readouterr().err
+
+
+def test_keep_takes_no_evaluation_that_is_under_way(tmp_path, capsys):
+    """A voi/ folder whose report is older than one of its CSVs (an evaluation still writing, or cut off)
+    is not kept; once the report is written after it, it is."""
+    run = a_finished_run(tmp_path)
+    report = run / "voi" / "voi.md"
+    os.utime(report, ns=(report.stat().st_atime_ns, (run / "voi" / "eval-true.csv").stat().st_mtime_ns - 10**10))
+    args = ["keep", str(run), "--checkpoints", str(tmp_path / "c"), "--results", str(tmp_path / "r")]
+    assert main(args) == 2
+    assert "voi.md is missing or older than its CSVs" in capsys.readouterr().err and not (tmp_path / "r").exists()
+    report.touch()
+    assert main(args) == 0 and (tmp_path / "r" / run.name / "voi" / "eval-true.csv").exists()
+
+
+def test_a_recognition_run_is_finished_at_its_budget_or_its_early_stop():
+    from sumo_svo.experiments.keep import unfinished
+
+    assert unfinished(ROOT / "checkpoints" / "recog-merge-full") is None  # 150,000 of 150,000 updates
+    assert unfinished(COMMITTED) is None
+
+
+def test_a_recognition_run_cut_off_before_its_budget_is_unfinished(tmp_path):
+    from sumo_svo.experiments.keep import unfinished
+
+    run = tmp_path / "recog"
+    shutil.copytree(ROOT / "checkpoints" / "recog-merge-full", run)
+    lines = (run / "train.csv").read_text().splitlines(keepends=True)
+    body = [ln for ln in lines if not ln.startswith("#")]
+    (run / "train.csv").write_text("".join([ln for ln in lines if ln.startswith("#")] + body[:11]))  # 10 validations
+    assert unfinished(run) == "a recognition run at 20000 of its 150000 updates, not stopped early"

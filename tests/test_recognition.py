@@ -162,6 +162,13 @@ def test_sigterm_stops_recognition_training_with_a_checkpoint_and_the_resumed_ru
     for name, weights in whole["model"].items():
         assert torch.equal(weights, again["model"][name]), name
 
+    def log(run: str) -> list[list[str]]:  # train.csv without the columns that time the run
+        rows = [r.split(",") for r in (tmp_path / run / "train.csv").read_text().splitlines() if not r.startswith("#")]
+        keep = [k for k, name in enumerate(rows[0]) if name not in ("wall_s", "samples_per_s")]
+        return [[r[k] for k in keep] for r in rows]
+
+    assert log("stopped") == log("whole")  # the training error of the interrupted stretch included
+
 
 def test_dataset_round_trip_and_bad_datasets(tmp_path):
     synthetic_dataset(tmp_path / "d", episodes=10, per_episode=2)

@@ -73,12 +73,15 @@ def test_a_tiny_suite_trains_then_writes_every_table_and_figure(tmp_path, monkey
 
     # The same suite pointed at those run folders (`--runs` of an earlier sweep): nothing is trained or
     # evaluated again, and Table I comes out the same from the same CSVs.
-    csvs = sorted(runs.rglob("voi/eval-*.csv"))
+    csvs = sorted([*runs.rglob("voi/eval-*.csv"), *runs.glob("*/eval-*.csv"), *runs.glob("*/*.pt")])
+    assert any(p.name == "best.pt" for p in csvs) and any(p.name == "eval-2.csv" for p in csvs)
     stamps = {p: p.stat().st_mtime_ns for p in csvs}
     again = tmp_path / "again"
     with LocalPool(2) as pool:
         assert reproduce(suite, Commands(main, train_config_of), pool, again, checkpoints=None, resamples=100,
                          runs=runs) == 0
-    assert {p: p.stat().st_mtime_ns for p in csvs} == stamps and not (again / "runs").exists()
+    changed = [str(p.relative_to(runs)) for p in csvs if p.stat().st_mtime_ns != stamps[p]]
+    assert not changed and not (again / "runs").exists(), changed
     assert (again / "table1-bottleneck.md").read_text() == table
     assert f"under {runs}/" in (again / "README.md").read_text()
+    assert (runs / "seeds-bottleneck-tiny.md").exists()  # the over-seeds table of the suite's grid, in the runs folder

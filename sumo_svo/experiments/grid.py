@@ -82,12 +82,17 @@ class Grid:
     """Method -> neighbour-SVO sources evaluated besides the method's own ("{scenario}" becomes the run's
     scenario name), each into <run>/voi/eval-<source>.csv on the same episodes."""
     train: bool = True
-    """False: runs with neither a run folder nor a committed run of the same recipe are skipped (listed),
-    not trained."""
+    """False: nothing is trained: runs with neither a finished run folder nor a committed run of the same
+    recipe are skipped (listed)."""
+    name: str | None = None
+    """The grid file's stem: it names the sweep's tables (<runs>/seeds-<name>-<group>.md), so that grids
+    sharing a runs folder keep their own."""
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Grid":
-        return cls.from_dict(load_toml(path, "grid file"), f"grid file {path}")
+        grid = cls.from_dict(load_toml(path, "grid file"), f"grid file {path}")
+        grid.name = Path(path).stem
+        return grid
 
     @classmethod
     def from_dict(cls, data: dict, where: str = "the grid") -> "Grid":

@@ -6,20 +6,28 @@ two CSV logs, under `checkpoints/<name>/` (the sweep evaluates a run it finds th
 again, when the recipe is the same). With `--results DIR`, the run's evaluations (`eval-*.csv` and the
 value-of-information folder `voi/`) go to `DIR/<name>/`, where docs/RESULTS.md cites them.
 
-It never loses data: a run that a job still writes (its folder locked) or that has no selected checkpoint
-is refused; a destination file that differs from the run's is refused unless `force`; every file is
-written atomically (a reader sees the old or the new file). Keeping the same run twice changes nothing.
+It never loses data and never mixes two runs:
+- refused: a run that a live process holds (its run lock: a training resuming there; the lock is only
+  looked at, never taken or removed), a folder without `config.json` and `best.pt`, an unfinished run (a
+  decision run without `final.pt`; a recognition run short of its budget and not stopped early), and with
+  `--results`, a `voi/` folder whose report is older than its CSVs (an evaluation under way or cut off);
+- a new destination folder is written whole beside its place and renamed into it; an existing one that
+  holds the same run (every common file equal) only gains the files it lacks; one whose files differ is
+  refused unless `force`, which replaces the folder whole (the old one is moved aside, then removed), so
+  no folder ever holds files of two runs. Keeping the same run twice changes nothing.
 """
 from __future__ import annotations
 
+import csv
+import filecmp
 import json
 import os
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..checkpoint import atomic_write_bytes
-from ..errors import ConfigError
-from ..runs import RunLock
+from ..errors import ConfigError, OutputDirLockedError
+from ..runs import lock_holder
 
 CHECKPOINT_FILES = ("best.pt", "best.json", "final.pt", "final.json", "config.json", "eval.csv", "train.csv")
 """What a kept run carries (those of them that the run has: a recognition run has no final.pt)."""
@@ -37,60 +45,133 @@ class Kept:
     unchanged: list[Path] = field(default_factory=list)
 
 
-def _is_decision_run(folder: Path) -> bool:
+def _manifest(path: Path) -> dict:
     try:
-        config = json.loads((folder / "config.json").read_text())
+        return json.loads(path.read_text())
     except (OSError, ValueError):
-        return False
-    return "method" in config and "sac" in config
+        return {}
 
 
-def _plan(folder: Path, checkpoints: Path, results: Path | None) -> list[tuple[Path, Path]]:
-    pairs = [(folder / f, checkpoints / folder.name / f) for f in CHECKPOINT_FILES if (folder / f).is_file()]
+def unfinished(folder: Path) -> str | None:
+    """Why the run in `folder` is not finished, or None when it is."""
+    from ..recognition.load import RECOG_KIND
+
+    if _manifest(folder / "best.json").get("kind") == RECOG_KIND:  # its train.csv: a row per validation
+        config = _manifest(folder / "config.json")
+        budget, patience = int(config.get("updates", 0)), int(config.get("patience", 0))
+        if not (folder / "train.csv").is_file():
+            return "a recognition run with no train.csv"
+        with open(folder / "train.csv", newline="", encoding="utf-8") as fh:
+            rows = list(csv.DictReader(ln for ln in fh if not ln.startswith("#")))
+        done = int(rows[-1]["updates"]) if rows else 0
+        best = min((float(r["val_mae"]) for r in rows), default=float("inf"))
+        since_best = next((k for k, r in enumerate(reversed(rows)) if float(r["val_mae"]) == best), len(rows))
+        if done >= budget or 0 < patience <= since_best:  # the budget reached, or stopped early
+            return None
+        return f"a recognition run at {done} of its {budget} updates, not stopped early"
+    if not (folder / "final.pt").is_file():
+        return "a decision run without final.pt"
+    return None
+
+
+def _plan(folder: Path, checkpoints: Path, results: Path | None) -> list[tuple[Path, Path, Path]]:
+    """(source file, destination folder, path inside it) of everything to keep."""
+    name = folder.name
+    pairs = [(folder / f, checkpoints / name, Path(f)) for f in CHECKPOINT_FILES if (folder / f).is_file()]
     if results is not None:
+        voi = folder / "voi"
+        if voi.is_dir():
+            report = voi / "voi.md"
+            csvs = sorted(voi.glob("*.csv"))
+            if csvs and (not report.is_file() or any(p.stat().st_mtime_ns > report.stat().st_mtime_ns for p in csvs)):
+                raise ConfigError(f"{voi}: its report voi.md is missing or older than its CSVs, so an evaluation is under "
+                                  "way or was cut off; let it finish (the sweep's command resumes it), then keep the run")
         for pattern in RESULT_PATTERNS:
-            pairs += [(p, results / folder.name / p.relative_to(folder)) for p in sorted(folder.glob(pattern))
+            pairs += [(p, results / name, p.relative_to(folder)) for p in sorted(folder.glob(pattern))
                       if p.is_file() and not p.name.endswith(".tmp")]
     return pairs
 
 
+def _copy(src: Path, dst: Path) -> None:
+    """Copy a file with its times, flushed to disk before it is renamed into place."""
+    shutil.copy2(src, dst)
+    with open(dst, "rb+") as fh:
+        os.fsync(fh.fileno())
+
+
+def _write_whole(dest: Path, files: list[tuple[Path, Path]]) -> None:
+    """Write `files` ((source, path inside dest)) as a new folder `dest`: staged beside it, then renamed in;
+    an existing `dest` is moved aside first and removed last."""
+    stage = dest.parent / f".{dest.name}.keep-tmp"
+    aside = dest.parent / f".{dest.name}.keep-old"
+    shutil.rmtree(stage, ignore_errors=True)
+    for src, rel in files:
+        (stage / rel).parent.mkdir(parents=True, exist_ok=True)
+        _copy(src, stage / rel)
+    if dest.exists():
+        shutil.rmtree(aside, ignore_errors=True)
+        dest.rename(aside)
+    stage.rename(dest)
+    shutil.rmtree(aside, ignore_errors=True)
+
+
+def _add_missing(dest: Path, files: list[tuple[Path, Path]]) -> None:
+    """Add files a folder that holds the same run lacks, each written beside its place and renamed in."""
+    for src, rel in files:
+        target = dest / rel
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = target.parent / f".{target.name}.keep-tmp"
+        _copy(src, tmp)
+        tmp.replace(target)
+
+
 def keep_run(folder: str | Path, checkpoints: str | Path = "checkpoints", results: str | Path | None = None,
-             force: bool = False, unfinished: bool = False) -> Kept:
+             force: bool = False, allow_unfinished: bool = False) -> Kept:
     """Copy the run in `folder` to `checkpoints/<name>/` (and its evaluations to `results/<name>/`); see the
     module docstring for what is refused."""
     folder = Path(folder)
     if not folder.is_dir():
         raise ConfigError(f"{folder}: no such run folder")
+    pid = lock_holder(folder)
+    if pid is not None:
+        raise OutputDirLockedError(f"{folder} is held by the live process {pid} (a job writing there): wait for it to "
+                                   "end, or stop it (it saves a checkpoint), then keep the run")
     for needed in ("config.json", "best.pt"):
         if not (folder / needed).is_file():
             raise ConfigError(f"{folder} has no {needed}: it is not a run folder with a selected checkpoint "
                               "(train it first, or resume it with the command that started it)")
-    if _is_decision_run(folder) and not (folder / "final.pt").is_file() and not unfinished:
-        raise ConfigError(f"{folder} is unfinished (no final.pt): resume it with the command that started it, "
-                          "or keep it as it is with --unfinished")
-    lock = RunLock(folder)  # refuses while a job writes there (OutputDirLockedError names its pid)
-    try:
-        pairs = _plan(folder, Path(checkpoints), None if results is None else Path(results))
-        kept = Kept(folder.name)
-        conflicts = []
-        for src, dst in pairs:
-            if dst.is_file():
-                if dst.read_bytes() == src.read_bytes():
-                    kept.unchanged.append(dst)
-                    continue
-                if not force:
-                    conflicts.append(dst)
-        if conflicts:
-            shown = ", ".join(str(p) for p in conflicts[:4]) + (f" and {len(conflicts) - 4} more" if len(conflicts) > 4 else "")
-            raise ConfigError(f"keeping {folder} would replace files that differ from the run's: {shown}. Keep it "
-                              "under another name (rename the run folder), or replace them with --force")
-        for src, dst in pairs:
-            if dst in kept.unchanged:
-                continue
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            atomic_write_bytes(dst, src.read_bytes())
-            os.utime(dst, (src.stat().st_atime, src.stat().st_mtime))
-            kept.written.append(dst)
-        return kept
-    finally:
-        lock.release()
+    why = unfinished(folder)
+    if why and not allow_unfinished:
+        raise ConfigError(f"{folder} is unfinished ({why}): resume it with the command that started it, or keep "
+                          "it as it is with --unfinished")
+    kept = Kept(folder.name)
+    by_dest: dict[Path, list[tuple[Path, Path]]] = {}
+    for src, dest, rel in _plan(folder, Path(checkpoints), None if results is None else Path(results)):
+        by_dest.setdefault(dest, []).append((src, rel))
+    conflicts, work = [], []
+    for dest, files in by_dest.items():
+        if not dest.exists():
+            work.append((dest, files, "whole", []))
+            continue
+        same = [(s, r) for s, r in files if (dest / r).is_file() and filecmp.cmp(s, dest / r, shallow=False)]
+        differ = [dest / r for s, r in files if (dest / r).exists() and (s, r) not in same]
+        conflicts += differ
+        work.append((dest, files, "whole" if differ else "add", same))  # whole: replaced (with force)
+    if conflicts and not force:
+        shown = ", ".join(str(p) for p in conflicts[:4]) + (f" and {len(conflicts) - 4} more" if len(conflicts) > 4 else "")
+        raise ConfigError(f"keeping {folder} would replace files that differ from the run's: {shown}. Keep it under "
+                          "another name (rename the run folder), or replace the kept folder whole with --force")
+    for dest, files, how, same in work:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        if how == "whole":
+            _write_whole(dest, files)
+            kept.written += [dest / r for _, r in files]
+        else:
+            missing = [(s, r) for s, r in files if (s, r) not in same]
+            _add_missing(dest, missing)
+            kept.written += [dest / r for _, r in missing]
+            kept.unchanged += [dest / r for _, r in same]
+    if lock_holder(folder) is not None:  # a job started there while we copied: say so rather than trust the copy
+        raise OutputDirLockedError(f"{folder}: a job started writing there while it was being kept; keep it again "
+                                   "when that job has ended")
+    return kept

@@ -37,7 +37,7 @@ from pathlib import Path
 from ..errors import ConfigError
 from ..pool import Pool, Task
 from .grid import QUICK_SET, Grid, Run, load_toml, run_sources
-from .sweep import STOPPED, Commands, _cli, _say, run_sweep
+from .sweep import STOPPED, Commands, _cli, _rel, _say, run_sweep
 
 LABELS = {"macad": "MACAD", "copo": "CoPO", "copo-fixed": "CoPO (fixed SVO)", "truesvo": "TrueSVO", "ownsvo": "ownsvo"}
 """Row labels of Table I; an unknown method is shown by its name."""
@@ -68,6 +68,7 @@ class Suite:
         if unknown:
             raise ConfigError(f"suite file {path}: unknown sections {unknown}; known: table1, fig3, figs45, paper")
         grid = Grid.from_dict(data.get("table1", {}), f"{path} [table1]")
+        grid.name = "table1"  # its over-seeds tables: <runs>/seeds-table1-<scenario>.md
         suite = cls(grid, paper=data.get("paper", {}))
         for section, prefix in (("fig3", "fig3_"), ("figs45", "figs45_")):
             for key, value in data.get(section, {}).items():
@@ -240,20 +241,12 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
             draw_episode_csv(trace, out / f"figs45-{name}-episode.png")
             written.append(out / f"figs45-{name}-episode.png")
     index = ["# make reproduce: what was regenerated", "",
-             f"Every file below is made from the per-episode CSVs under {_under(runs, out)}, fig3/ and figs45/ alone.", ""]
+             f"Every file below is made from the per-episode CSVs under {_rel(runs, out)}/, fig3/ and figs45/ alone.", ""]
     index += [f"- {p.relative_to(out)}" for p in written]
     if notes:
         index += ["", "Not made, and why:", *[f"- {n}" for n in notes]]
     put(out / "README.md", "\n".join(index))
     return written
-
-
-def _under(path: Path, out: Path) -> str:
-    """`path` as the index names it: relative to `out` when inside it."""
-    try:
-        return str(path.resolve().relative_to(out.resolve())) + "/"
-    except ValueError:
-        return str(path) + "/"
 
 
 def reproduce(suite: Suite, commands: Commands, pool: Pool, out: str | Path, checkpoints: str | Path | None = "checkpoints",

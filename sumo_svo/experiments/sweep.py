@@ -14,7 +14,7 @@
   for every run: paired) with the method's own training source (TrueSVO: `true` and `noise`, its value
   of information), into <run>/voi/; the task sends the CSVs' text back and <run>/eval-<episodes>.csv is
   written from that of the method's own source.
-- Tables (<runs>/seeds-<scenario><svo tag>[-<recipe>].md, written atomically): the over-seeds table of
+- Tables (<runs>/seeds-[<grid file's stem>-]<scenario><svo tag>[-<recipe>].md, written atomically): the over-seeds table of
   the methods against the reference, and `true` against `noise` for the methods trained with true SVOs.
 
 Exit status: 0 when everything finished, 1 when a task failed or a table could not be made, 130 when
@@ -89,9 +89,10 @@ class Plan:
     skipped: list[str]  # runs neither present nor trained (grid.train false)
 
 
-def _rel(path: Path) -> str:
+def _rel(path: Path, base: Path | None = None) -> str:
+    """`path` relative to `base` (default the current folder) when inside it, else as given."""
     try:
-        return str(path.resolve().relative_to(Path.cwd()))
+        return str(path.resolve().relative_to((base or Path.cwd()).resolve()))
     except ValueError:
         return str(path)
 
@@ -118,10 +119,15 @@ def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers:
             elif found is not None:
                 _say(f"{run.name}: {_rel(committed)} was trained otherwise ("
                      + ", ".join(f"{k}: {a} -> {b}" for k, (a, b) in found[0].items()) + f"); training into {_rel(folder)}")
-        if source is folder and not (folder / "config.json").exists() and not grid.train:
-            notes.append((run.group, f"{run.name}: not trained (no run folder, no committed run of this recipe; "
-                                     "train it with the grid's train = true, e.g. `make reproduce TRAIN=1`)"))
-            _say(f"{run.name}: skipped (nothing to evaluate, and the grid trains nothing)")
+        if source is folder and not grid.train and not (folder / "final.pt").exists():
+            if (folder / "config.json").exists():  # a run cut off before its budget: the grid trains nothing
+                notes.append((run.group, f"{run.name}: unfinished in {_rel(folder)} (not trained further: the grid "
+                                         "trains nothing; resume it with the grid's train = true)"))
+                _say(f"{run.name}: skipped (unfinished, and the grid trains nothing)")
+            else:
+                notes.append((run.group, f"{run.name}: not trained (no run folder, no committed run of this recipe; "
+                                         "train it with the grid's train = true, e.g. `make reproduce TRAIN=1`)"))
+                _say(f"{run.name}: skipped (nothing to evaluate, and the grid trains nothing)")
             skipped.append(run.name)
             continue
         sources = run_sources(run)
@@ -138,7 +144,7 @@ def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers:
         evaluation = Task(f"{run.name} evaluation", evaluate_task, (commands.main, argv, cwd, str(voi), [f"eval-{slug(s)}.csv" for s in sources]),
                           log=log)
         evaluations[evaluation.name] = (run, folder / f"eval-{grid.episodes}.csv")
-        if source is folder:
+        if source is folder and grid.train:  # resumes it (nothing to do when it is complete)
             training = Task(f"{run.name} training", train_task, (commands.main, run.train_argv(folder, threads), cwd), log=log)
             tasks.append(training)
             follow_ups[training.name] = [evaluation]
@@ -176,7 +182,9 @@ def run_sweep(grid: Grid, commands: Commands, pool: Pool, runs: str | Path = "ru
         if name in p.evaluations:
             run, dst = p.evaluations[name]
             first = next(iter(outcome.value))  # the method's own training source comes first
-            atomic_write_bytes(dst, outcome.value[first].encode("utf-8"))
+            data = outcome.value[first].encode("utf-8")
+            if not (dst.is_file() and dst.read_bytes() == data):  # a reused evaluation leaves its copy as it was
+                atomic_write_bytes(dst, data)
         _say(f"{name}: done")
 
     status = tables(grid, runs, p.notes, resamples, p.skipped)
@@ -214,7 +222,7 @@ def tables(grid: Grid, runs: Path, notes: list[tuple[str, str]], resamples: int,
                 continue
             mine = [n for group, n in notes if group == run0.group]
             text += ("\n\n" + "\n".join(f"- {n}" for n in mine) if mine else "") + "\n"
-            out = runs / f"seeds-{run0.group}.md"
+            out = runs / (f"seeds-{grid.name}-{run0.group}.md" if grid.name else f"seeds-{run0.group}.md")
             atomic_write_bytes(out, text.encode("utf-8"))
             print(text, flush=True)
             _say(f"tables: {_rel(out)}")

@@ -109,6 +109,7 @@ class RecognitionTrainer:
         self.baselines = constant_baselines(self.data, ~self.val, self.val)
         self.rng = np.random.default_rng(cfg.seed)
         self.updates, self.validations, self.best, self.since_best = 0, 0, float("inf"), 0
+        self.run_sq, self.run_n = 0.0, 0.0  # the training error's sums since the last validation
         previous = self.out / "latest.pt"
         meta = run_metadata(config=cfg.to_dict(), dataset=str(data_dir), scenario=self.dataset["scenario"],
                             decision=self.dataset["decision"], baselines=self.baselines)
@@ -132,7 +133,8 @@ class RecognitionTrainer:
         state = {"model": self.net.state_dict()}
         if full:
             state.update(opt=self.opt.state_dict(), updates=self.updates, validations=self.validations, best=self.best,
-                         since_best=self.since_best, numpy_rng=json.dumps(self.rng.bit_generator.state),
+                         since_best=self.since_best, run_sq=self.run_sq, run_n=self.run_n,
+                         numpy_rng=json.dumps(self.rng.bit_generator.state),
                          torch_rng=torch.get_rng_state())
         path = ckpt.save(self.out / name, state, self._manifest())
         ckpt.load(path)  # verify
@@ -149,6 +151,7 @@ class RecognitionTrainer:
         self.opt.load_state_dict(state["opt"])
         self.updates, self.validations = int(state["updates"]), int(state["validations"])
         self.best, self.since_best = float(state["best"]), int(state["since_best"])
+        self.run_sq, self.run_n = float(state.get("run_sq", 0.0)), float(state.get("run_n", 0.0))  # older: 0
         self.rng.bit_generator.state = json.loads(state["numpy_rng"])
         torch.set_rng_state(state["torch_rng"])
         print(f"[sumo-svo] resumed {path}: {self.updates} updates, best validation MAE {self.best:.4f}", file=sys.stderr)
@@ -165,60 +168,68 @@ class RecognitionTrainer:
         self.net.train()
         return ab / max(n, 1), sq / max(n, 1)
 
+    def _update(self) -> None:
+        cfg = self.cfg
+        rows = self.train_rows[self.rng.integers(0, len(self.train_rows), cfg.batch_size)]
+        b = batch_to_torch(self.data, rows, self.device)
+        sq, _, n = masked_errors(self.net(b), b)
+        loss = sq / n.clamp(min=1)
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.opt.step()
+        self.updates += 1
+        self.run_sq, self.run_n = self.run_sq + float(sq.detach()), self.run_n + float(n)
+
+    def _validation(self, t0: float, u0: int) -> tuple[float, float]:
+        """Validate, log a row of train.csv, save best.pt (on a new best) and latest.pt; (MAE, samples/s)."""
+        cfg = self.cfg
+        mae, mse = self.validate()
+        self.validations += 1
+        improved = mae < self.best
+        if improved:
+            self.best, self.since_best = mae, 0
+        else:
+            self.since_best += 1
+        wall = time.perf_counter() - t0
+        rate = (self.updates - u0) * cfg.batch_size / max(wall, 1e-9)
+        self.log.write({"validation": self.validations, "updates": self.updates, "samples": self.updates * cfg.batch_size,
+                        "train_mse": self.run_sq / max(self.run_n, 1), "val_mae": mae, "val_mse": mse,
+                        "best_val_mae": self.best, "wall_s": wall, "samples_per_s": rate})
+        self.run_sq, self.run_n = 0.0, 0.0
+        if improved:
+            self._save("best.pt", full=False)
+        self._save("latest.pt", full=True)
+        return mae, rate
+
     @property
     def stopped_early(self) -> bool:
         return self.since_best >= self.cfg.patience
 
     def run(self) -> dict:
+        """Train to the budget or the early stop. SIGINT/SIGTERM: the update in hand finishes, latest.pt is
+        written there and KeyboardInterrupt raised (resumable, exactly); a second Ctrl-C stops at once and
+        keeps the last consistent latest.pt."""
         from tqdm import tqdm
 
         cfg = self.cfg
         bar = tqdm(total=cfg.updates, initial=self.updates, disable=not self.progress, unit="upd", dynamic_ncols=True,
                    mininterval=0.5 if sys.stderr.isatty() else 30.0)
         t0, u0 = time.perf_counter(), self.updates
-        run_sq, run_n = 0.0, 0.0
-        stop = StopFlag("update").__enter__()  # SIGINT/SIGTERM: finish this update, save latest.pt, stop (resumable)
         try:
-            while self.updates < cfg.updates and not self.stopped_early and not stop.requested:
-                rows = self.train_rows[self.rng.integers(0, len(self.train_rows), cfg.batch_size)]
-                b = batch_to_torch(self.data, rows, self.device)
-                sq, _, n = masked_errors(self.net(b), b)
-                loss = sq / n.clamp(min=1)
-                self.opt.zero_grad(set_to_none=True)
-                loss.backward()
-                self.opt.step()
-                self.updates += 1
-                run_sq, run_n = run_sq + float(sq.detach()), run_n + float(n)
-                bar.update(1)
-                if self.updates % cfg.eval_every == 0 or self.updates == cfg.updates:
-                    mae, mse = self.validate()
-                    self.validations += 1
-                    improved = mae < self.best
-                    if improved:
-                        self.best, self.since_best = mae, 0
-                    else:
-                        self.since_best += 1
-                    wall = time.perf_counter() - t0
-                    rate = (self.updates - u0) * cfg.batch_size / max(wall, 1e-9)
-                    self.log.write({"validation": self.validations, "updates": self.updates,
-                                    "samples": self.updates * cfg.batch_size, "train_mse": run_sq / max(run_n, 1),
-                                    "val_mae": mae, "val_mse": mse, "best_val_mae": self.best, "wall_s": wall,
-                                    "samples_per_s": rate})
-                    run_sq, run_n = 0.0, 0.0
-                    if improved:
-                        self._save("best.pt", full=False)
+            with StopFlag("update") as stop:
+                while self.updates < cfg.updates and not self.stopped_early and not stop.requested:
+                    self._update()
+                    bar.update(1)
+                    if self.updates % cfg.eval_every == 0 or self.updates == cfg.updates:
+                        mae, rate = self._validation(t0, u0)
+                        bar.set_postfix(val_mae=f"{mae:.4f}", best=f"{self.best:.4f}",
+                                        chance=f"{self.baselines['chance_0.5']:.3f}", sps=f"{rate:.0f}", refresh=False)
+                if stop.requested:  # a graceful stop: the state is whole between two updates
                     self._save("latest.pt", full=True)
-                    bar.set_postfix(val_mae=f"{mae:.4f}", best=f"{self.best:.4f}", chance=f"{self.baselines['chance_0.5']:.3f}",
-                                    sps=f"{rate:.0f}", refresh=False)
-            if stop.requested:
-                raise KeyboardInterrupt
-        except KeyboardInterrupt:
-            self._save("latest.pt", full=True)  # keep the updates since the last validation
-            print(f"\n[sumo-svo] stopped at {self.updates} updates; latest.pt written, --resume continues",
-                  file=sys.stderr)
-            raise
+                    print(f"\n[sumo-svo] stopped at {self.updates} updates; latest.pt written, --resume continues",
+                          file=sys.stderr)
+                    raise KeyboardInterrupt
         finally:
-            stop.__exit__(None, None, None)
             bar.close()
             self.log.close()
             self.lock.release()
