@@ -809,7 +809,8 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--checkpoints", default="checkpoints", help="where the checkpoints go (default checkpoints)")
     p.add_argument("--results", help="where the evaluations (eval-*.csv, voi/) go, e.g. docs/results/stage1")
     p.add_argument("--force", action="store_true", help="replace kept files that differ from the run's")
-    p.add_argument("--unfinished", action="store_true", help="keep a decision run that has no final.pt yet")
+    p.add_argument("--unfinished", action="store_true", help="keep a run that is not finished (a decision run without final.pt or short of its budget, a "
+                                                               "recognition run short of its budget and not stopped early)")
     p.set_defaults(func=cmd_keep)
 
 

@@ -256,7 +256,14 @@ def test_a_grid_that_trains_nothing_skips_what_is_neither_there_nor_committed(tm
     p = plan(grid.validate(), COMMANDS, tmp_path / "runs", ROOT / "checkpoints", 1, 100)
     assert [t.name for t in p.tasks] == ["bottleneck-ownsvo-s0 evaluation", "bottleneck-macad-s0 evaluation"]
     assert str(tmp_path / "runs" / "bottleneck-ownsvo-s0" / "best.pt") in p.tasks[0].args[1]
-    assert p.skipped == ["bottleneck-copo-s0"] and any("bottleneck-copo-s0: unfinished" in n for _, n in p.notes)
+    assert p.skipped == ["bottleneck-copo-s0"]
+    assert any("bottleneck-copo-s0: not evaluated" in n and "without final.pt" in n for _, n in p.notes)
+    # ... and one trained with another recipe (here another budget) is not taken for the grid's run
+    config = json.loads((tmp_path / "runs" / "bottleneck-ownsvo-s0" / "config.json").read_text())
+    (tmp_path / "runs" / "bottleneck-ownsvo-s0" / "config.json").write_text(json.dumps({**config, "total_steps": 50_000}))
+    p = plan(grid.validate(), COMMANDS, tmp_path / "runs", ROOT / "checkpoints", 1, 100)
+    assert "bottleneck-ownsvo-s0" in p.skipped
+    assert any("bottleneck-ownsvo-s0: not evaluated" in n and "trained otherwise" in n for _, n in p.notes)
     with pytest.raises(ConfigError, match=r"\[sources\] copo"):
         Grid(methods=["macad"], sources={"copo": ["noise"]}).validate()
 

@@ -3,6 +3,7 @@ never losing data: an unfinished, locked or conflicting run is refused with the 
 no-op."""
 from __future__ import annotations
 
+import json
 import os
 import shutil
 from pathlib import Path
@@ -120,3 +121,59 @@ def test_a_recognition_run_cut_off_before_its_budget_is_unfinished(tmp_path):
     body = [ln for ln in lines if not ln.startswith("#")]
     (run / "train.csv").write_text("".join([ln for ln in lines if ln.startswith("#")] + body[:11]))  # 10 validations
     assert unfinished(run) == "a recognition run at 20000 of its 150000 updates, not stopped early"
+
+
+def test_the_early_stop_is_read_with_the_trainers_rule_ties_included(tmp_path):
+    """Only a strictly lower validation error is a new best (recognition/train.py): with patience 2, errors
+    0.5, 0.5, 0.6 have stopped early; 0.5, 0.4, 0.45 have not."""
+    from sumo_svo.experiments.keep import unfinished
+
+    run = tmp_path / "recog"
+    shutil.copytree(ROOT / "checkpoints" / "recog-merge-full", run)
+    config = json.loads((run / "config.json").read_text())
+    (run / "config.json").write_text(json.dumps({**config, "patience": 2}))
+    header = (run / "train.csv").read_text().splitlines()[1]
+    columns = header.split(",")
+
+    def log(errors):
+        rows = [",".join(str(k * 2000 + 2000) if c == "updates" else str(e) if c == "val_mae" else "0" for c in columns)
+                for k, e in enumerate(errors)]
+        (run / "train.csv").write_text("\n".join([header, *rows]) + "\n")
+
+    log([0.5, 0.5, 0.6])
+    assert unfinished(run) is None
+    log([0.5, 0.4, 0.45])
+    assert unfinished(run) == "a recognition run at 6000 of its 150000 updates, not stopped early"
+
+
+def test_a_decision_run_resumed_with_a_larger_budget_is_unfinished_until_it_reaches_it(tmp_path):
+    from sumo_svo.experiments.keep import unfinished
+
+    run = a_finished_run(tmp_path)
+    config = json.loads((run / "config.json").read_text())
+    (run / "config.json").write_text(json.dumps({**config, "total_steps": 150_000}))
+    assert unfinished(run) == "a decision run whose final.pt is at 100000 of its 150000 decisions"
+
+
+def test_keep_replaces_no_file_and_no_unrelated_folder_and_undoes_a_cut_off_keep(tmp_path, capsys):
+    run = a_finished_run(tmp_path)
+    ckpts, results = tmp_path / "checkpoints", tmp_path / "results"
+    ckpts.mkdir()
+    (ckpts / run.name).write_text("a file where the kept folder would go")
+    assert main(["keep", str(run), "--checkpoints", str(ckpts)]) == 2
+    assert "would replace files" in capsys.readouterr().err
+    (ckpts / run.name).unlink()
+    (results / run.name).mkdir(parents=True)
+    (results / run.name / "notes.md").write_text("another run's results")
+    assert main(["keep", str(run), "--checkpoints", str(ckpts), "--results", str(results)]) == 2
+    assert "would replace files" in capsys.readouterr().err and not (ckpts / run.name).exists()
+    # A keep cut off between moving the old folder aside and renaming the new one in: the next keep puts the
+    # old folder back first (here it holds the same run, so nothing needs writing) and leaves no leftover.
+    (results / run.name).rename(tmp_path / "unrelated")
+    assert main(["keep", str(run), "--checkpoints", str(ckpts)]) == 0
+    (ckpts / run.name).rename(ckpts / f".{run.name}.keep-old")
+    (ckpts / f".{run.name}.keep-tmp").mkdir()
+    capsys.readouterr()
+    assert main(["keep", str(run), "--checkpoints", str(ckpts)]) == 0
+    assert "0 file(s) written, 7 already the same" in capsys.readouterr().out
+    assert sorted(p.name for p in ckpts.iterdir()) == [run.name]

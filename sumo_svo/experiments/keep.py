@@ -64,13 +64,20 @@ def unfinished(folder: Path) -> str | None:
         with open(folder / "train.csv", newline="", encoding="utf-8") as fh:
             rows = list(csv.DictReader(ln for ln in fh if not ln.startswith("#")))
         done = int(rows[-1]["updates"]) if rows else 0
-        best = min((float(r["val_mae"]) for r in rows), default=float("inf"))
-        since_best = next((k for k, r in enumerate(reversed(rows)) if float(r["val_mae"]) == best), len(rows))
+        best, since_best = float("inf"), 0
+        for r in rows:  # the trainer's own rule (recognition/train.py): only a strictly lower error is a new best
+            if float(r["val_mae"]) < best:
+                best, since_best = float(r["val_mae"]), 0
+            else:
+                since_best += 1
         if done >= budget or 0 < patience <= since_best:  # the budget reached, or stopped early
             return None
         return f"a recognition run at {done} of its {budget} updates, not stopped early"
     if not (folder / "final.pt").is_file():
         return "a decision run without final.pt"
+    budget, step = _manifest(folder / "config.json").get("total_steps"), _manifest(folder / "final.json").get("step")
+    if budget is not None and step is not None and int(step) < int(budget):  # resumed with a larger budget since
+        return f"a decision run whose final.pt is at {step} of its {budget} decisions"
     return None
 
 
@@ -99,20 +106,35 @@ def _copy(src: Path, dst: Path) -> None:
         os.fsync(fh.fileno())
 
 
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path)
+    elif path.exists() or path.is_symlink():
+        path.unlink()
+
+
+def _leftovers(dest: Path) -> tuple[Path, Path]:
+    """The staging and the moved-aside paths of `dest`, after undoing what an earlier, cut-off keep left: a
+    folder moved aside and not replaced goes back in place; a staged copy and a replaced folder are removed."""
+    stage, aside = dest.parent / f".{dest.name}.keep-tmp", dest.parent / f".{dest.name}.keep-old"
+    if aside.exists() and not dest.exists():
+        aside.rename(dest)
+    for path in (stage, aside):
+        _remove(path)
+    return stage, aside
+
+
 def _write_whole(dest: Path, files: list[tuple[Path, Path]]) -> None:
     """Write `files` ((source, path inside dest)) as a new folder `dest`: staged beside it, then renamed in;
     an existing `dest` is moved aside first and removed last."""
-    stage = dest.parent / f".{dest.name}.keep-tmp"
-    aside = dest.parent / f".{dest.name}.keep-old"
-    shutil.rmtree(stage, ignore_errors=True)
+    stage, aside = _leftovers(dest)
     for src, rel in files:
         (stage / rel).parent.mkdir(parents=True, exist_ok=True)
         _copy(src, stage / rel)
     if dest.exists():
-        shutil.rmtree(aside, ignore_errors=True)
         dest.rename(aside)
     stage.rename(dest)
-    shutil.rmtree(aside, ignore_errors=True)
+    _remove(aside)
 
 
 def _add_missing(dest: Path, files: list[tuple[Path, Path]]) -> None:
@@ -150,17 +172,26 @@ def keep_run(folder: str | Path, checkpoints: str | Path = "checkpoints", result
         by_dest.setdefault(dest, []).append((src, rel))
     conflicts, work = [], []
     for dest, files in by_dest.items():
+        _leftovers(dest)
         if not dest.exists():
+            work.append((dest, files, "whole", []))
+            continue
+        if not dest.is_dir():
+            conflicts.append(dest)
             work.append((dest, files, "whole", []))
             continue
         same = [(s, r) for s, r in files if (dest / r).is_file() and filecmp.cmp(s, dest / r, shallow=False)]
         differ = [dest / r for s, r in files if (dest / r).exists() and (s, r) not in same]
+        if not same and any(dest.iterdir()):  # a folder that shares no file with this run is another's
+            differ = differ or [dest]
         conflicts += differ
         work.append((dest, files, "whole" if differ else "add", same))  # whole: replaced (with force)
     if conflicts and not force:
         shown = ", ".join(str(p) for p in conflicts[:4]) + (f" and {len(conflicts) - 4} more" if len(conflicts) > 4 else "")
         raise ConfigError(f"keeping {folder} would replace files that differ from the run's: {shown}. Keep it under "
                           "another name (rename the run folder), or replace the kept folder whole with --force")
+    if conflicts:  # forced: every destination is written anew, so none keeps files of another run
+        work = [(dest, files, "whole", []) for dest, files, _, _ in work]
     for dest, files, how, same in work:
         dest.parent.mkdir(parents=True, exist_ok=True)
         if how == "whole":

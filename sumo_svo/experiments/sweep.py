@@ -31,6 +31,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from .grid import Grid, Run, committed_differences, run_sources, svo_tag
+from .keep import unfinished
 from ..pool import Outcome, Pool, Task, TaskStopped
 
 STOPPED = 130
@@ -119,15 +120,22 @@ def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers:
             elif found is not None:
                 _say(f"{run.name}: {_rel(committed)} was trained otherwise ("
                      + ", ".join(f"{k}: {a} -> {b}" for k, (a, b) in found[0].items()) + f"); training into {_rel(folder)}")
-        if source is folder and not grid.train and not (folder / "final.pt").exists():
-            if (folder / "config.json").exists():  # a run cut off before its budget: the grid trains nothing
-                notes.append((run.group, f"{run.name}: unfinished in {_rel(folder)} (not trained further: the grid "
-                                         "trains nothing; resume it with the grid's train = true)"))
-                _say(f"{run.name}: skipped (unfinished, and the grid trains nothing)")
-            else:
-                notes.append((run.group, f"{run.name}: not trained (no run folder, no committed run of this recipe; "
-                                         "train it with the grid's train = true, e.g. `make reproduce TRAIN=1`)"))
-                _say(f"{run.name}: skipped (nothing to evaluate, and the grid trains nothing)")
+        if source is folder and not grid.train and (folder / "config.json").exists():
+            # the grid trains nothing: its own run folder is evaluated only if finished, with the grid's recipe
+            why = unfinished(folder)
+            found = committed_differences(folder, run.wanted_config(commands.train_config))
+            if why is None and found is not None and found[0]:
+                why = "trained otherwise: " + ", ".join(f"{k}: {a} -> {b}" for k, (a, b) in found[0].items())
+            if why is not None:
+                notes.append((run.group, f"{run.name}: not evaluated, {_rel(folder)} is {why} (the grid trains "
+                                         "nothing: resume or retrain it with the grid's train = true)"))
+                _say(f"{run.name}: skipped ({why})")
+                skipped.append(run.name)
+                continue
+        if source is folder and not grid.train and not (folder / "config.json").exists():
+            notes.append((run.group, f"{run.name}: not trained (no run folder, no committed run of this recipe; "
+                                     "train it with the grid's train = true, e.g. `make reproduce TRAIN=1`)"))
+            _say(f"{run.name}: skipped (nothing to evaluate, and the grid trains nothing)")
             skipped.append(run.name)
             continue
         sources = run_sources(run)

@@ -224,7 +224,8 @@ class RecognitionTrainer:
                         mae, rate = self._validation(t0, u0)
                         bar.set_postfix(val_mae=f"{mae:.4f}", best=f"{self.best:.4f}",
                                         chance=f"{self.baselines['chance_0.5']:.3f}", sps=f"{rate:.0f}", refresh=False)
-                if stop.requested:  # a graceful stop: the state is whole between two updates
+                if stop.requested and self.updates < cfg.updates and not self.stopped_early:  # a graceful stop: the
+                    # state is whole between two updates (a request that came with the last update changes nothing)
                     self._save("latest.pt", full=True)
                     print(f"\n[sumo-svo] stopped at {self.updates} updates; latest.pt written, --resume continues",
                           file=sys.stderr)
