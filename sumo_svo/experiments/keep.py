@@ -18,7 +18,6 @@ It never loses data and never mixes two runs:
 """
 from __future__ import annotations
 
-import csv
 import filecmp
 import json
 import os
@@ -27,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import ConfigError, OutputDirLockedError
+from ..metrics import read_rows
 from ..runs import lock_holder
 
 CHECKPOINT_FILES = ("best.pt", "best.json", "final.pt", "final.json", "config.json", "eval.csv", "train.csv")
@@ -61,8 +61,7 @@ def unfinished(folder: Path) -> str | None:
         budget, patience = int(config.get("updates", 0)), int(config.get("patience", 0))
         if not (folder / "train.csv").is_file():
             return "a recognition run with no train.csv"
-        with open(folder / "train.csv", newline="", encoding="utf-8") as fh:
-            rows = list(csv.DictReader(ln for ln in fh if not ln.startswith("#")))
+        rows = read_rows(folder / "train.csv")
         done = int(rows[-1]["updates"]) if rows else 0
         best, since_best = float("inf"), 0
         for r in rows:  # the trainer's own rule (recognition/train.py): only a strictly lower error is a new best
