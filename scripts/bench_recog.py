@@ -3,7 +3,7 @@ training (samples/s), and the inference of one decision with Recog for 20 agents
 decision forward, the target being < 5 ms on this CPU).
 
 Usage: python scripts/bench_recog.py --decision checkpoints/bottleneck-truesvo-sparse-s0/best.pt \
-           [--recog checkpoints/recog-bottleneck-full/best.pt] [--samples 20000] [--json out.json]
+           [--recog checkpoints/recog-bottleneck-sparse-full/best.pt] [--samples 20000] [--json out.json]
 """
 from __future__ import annotations
 
@@ -75,7 +75,7 @@ def inference_ms(decision: str, recog: str, repeats: int = 50) -> dict:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--decision", default="checkpoints/bottleneck-truesvo-sparse-s0/best.pt")
-    p.add_argument("--recog", default="checkpoints/recog-bottleneck-full/best.pt")
+    p.add_argument("--recog", default="checkpoints/recog-bottleneck-sparse-full/best.pt")
     p.add_argument("--data", help="a dataset folder for the training rate (default: one collected here)")
     p.add_argument("--samples", type=int, default=20_000)
     p.add_argument("--updates", type=int, default=300)

@@ -8,7 +8,7 @@ recog-curves` and `sumo-svo plot recog-curves`) and draws the one-episode figure
 
 Usage:
   python scripts/recog_curves.py --decision checkpoints/bottleneck-truesvo-sparse-s0/best.pt --scenario bottleneck \
-      --recog full=checkpoints/recog-bottleneck-full/best.pt wo-map=... wo-attention=... \
+      --recog full=checkpoints/recog-bottleneck-sparse-full/best.pt wo-map=... wo-attention=... \
       --agents 8 10 12 14 16 18 20 --episodes 200 --csv docs/results/recog-curves-bottleneck.csv \
       --plot docs/recog-bottleneck.png
     (= sumo-svo recog-curves with the same options)

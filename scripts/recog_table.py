@@ -1,7 +1,7 @@
 """Recognition runs as a table, from their checkpoints' manifests and train.csv (a thin wrapper over
 sumo_svo.analysis.recognition; the same as `sumo-svo table recog`).
 
-Usage: python scripts/recog_table.py checkpoints/recog-bottleneck-full checkpoints/recog-bottleneck-wo-map ...
+Usage: python scripts/recog_table.py checkpoints/recog-bottleneck-sparse-full checkpoints/recog-bottleneck-sparse-wo-map ...
 """
 from __future__ import annotations
 

@@ -784,6 +784,9 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--no-train", action="store_true",
                    help="train nothing: evaluate the run folders and committed runs there are, list the others")
     p.add_argument("--dry-run", action="store_true", help="print what would run and stop")
+    p.add_argument("--status", action="store_true",
+                   help="print where each run stands (finished, training, stopped, not started; its progress, rate, "
+                        "time left, evaluation) and stop; only reads, so it is safe beside a running sweep")
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("reproduce", help="the paper's experiment suite (Table I, Fig. 3, Figs. 4-5) from the committed "
@@ -825,7 +828,7 @@ def cmd_keep(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from .experiments.reproduce import Suite, print_plan, reproduce
+    from .experiments.reproduce import Suite, print_plan, print_status, reproduce
     from .experiments.sweep import Commands
     from .pool import make_pool
 
@@ -845,6 +848,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     runs = Path(args.runs) if args.runs else None
     print_plan(suite, out, args.train, runs=runs)
     if args.dry_run:
+        print_status(suite, Commands(main, train_config_of), out, args.checkpoints, args.train, runs)
         return 0
     with make_pool(args.workers, args.ray_address) as pool:
         return reproduce(suite, Commands(main, train_config_of), pool, out, args.checkpoints, args.train, args.resamples,
@@ -872,6 +876,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         grid.train = False
     grid = grid.validate()
     commands = Commands(main, train_config_of)
+    if args.status:
+        from .experiments.status import grid_status, status_table
+
+        print(status_table(grid_status(grid, Path(args.runs), Path(args.checkpoints), train_config_of)))
+        return 0
     if args.dry_run:
         p = plan(grid, commands, Path(args.runs), Path(args.checkpoints), args.workers, args.resamples)
         for task in p.tasks:

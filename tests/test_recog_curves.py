@@ -16,8 +16,8 @@ from sumo_svo.recognition.curves import SPAWN_FIELDS, curve_plan, curves_env_con
 from tests.conftest import ROOT
 
 DECISION = ROOT / "checkpoints" / "bottleneck-truesvo-sparse-s0" / "best.pt"
-FULL = ROOT / "checkpoints" / "recog-bottleneck-full" / "best.pt"
-WO_MAP = ROOT / "checkpoints" / "recog-bottleneck-wo-map" / "best.pt"
+FULL = ROOT / "checkpoints" / "recog-bottleneck-sparse-full" / "best.pt"
+WO_MAP = ROOT / "checkpoints" / "recog-bottleneck-sparse-wo-map" / "best.pt"
 
 
 @pytest.mark.sumo

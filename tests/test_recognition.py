@@ -261,7 +261,7 @@ def test_a_recognition_network_refuses_agents_that_move_under_another_control(ma
     from sumo_svo.recognition import source as _recog  # noqa: F401 (registers recog:PATH)
     from sumo_svo.svo_sources import parse_source
 
-    path = ROOT / "checkpoints" / "recog-bottleneck-full" / "best.pt"  # trained on PID-driven agents (no "vehicle": pid)
+    path = ROOT / "checkpoints" / "recog-bottleneck-sparse-full" / "best.pt"  # trained on PID-driven agents (no "vehicle": pid)
     env = make_env(scenario="bottleneck", n_agents=4, vehicle=VehicleConfig(control="direct"))
     env.reset(seed=0)
     with pytest.raises(ConfigError, match="control 'pid'.*'direct'"):
@@ -275,7 +275,7 @@ def test_a_recognition_network_refuses_the_episodes_of_its_own_dataset(make_env)
     from sumo_svo.recognition import source as _recog  # noqa: F401 (registers recog:PATH)
     from sumo_svo.svo_sources import parse_source
 
-    path = ROOT / "checkpoints" / "recog-bottleneck-full" / "best.pt"
+    path = ROOT / "checkpoints" / "recog-bottleneck-sparse-full" / "best.pt"
     env = make_env(scenario="bottleneck", n_agents=4)
     src = parse_source(f"recog:{path}")
     for seed in (0, 289):
@@ -295,7 +295,7 @@ def test_an_evaluation_on_a_recognition_datasets_episodes_is_refused_before_it_w
     from sumo_svo.cli import main
     from sumo_svo.recognition.source import RecognitionSource
 
-    recog = ROOT / "checkpoints" / "recog-bottleneck-full" / "best.pt"
+    recog = ROOT / "checkpoints" / "recog-bottleneck-sparse-full" / "best.pt"
     decision = ROOT / "checkpoints" / "bottleneck-truesvo-sparse-s0" / "best.pt"
     old = tmp_path / "old.csv"
     old.write_text("an earlier evaluation\n")
@@ -318,7 +318,7 @@ def test_a_voi_report_recomputed_from_csvs_refuses_a_recognition_sources_own_epi
     from sumo_svo.cli import main
     from sumo_svo.voi import slug
 
-    recog = ROOT / "checkpoints" / "recog-bottleneck-full" / "best.pt"
+    recog = ROOT / "checkpoints" / "recog-bottleneck-sparse-full" / "best.pt"
     decision = ROOT / "checkpoints" / "bottleneck-truesvo-s0" / "best.pt"
     committed = ROOT / "docs" / "results" / "stage1" / "bottleneck-truesvo-s0" / "voi"
     sources = ["true", f"recog:{recog}"]

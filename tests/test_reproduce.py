@@ -46,9 +46,9 @@ def test_a_tiny_suite_trains_then_writes_every_table_and_figure(tmp_path, monkey
     monkeypatch.chdir(ROOT)  # the suite's recognition paths are relative to the checkout
     grid = Grid(methods=["macad", "copo", "truesvo"], scenarios=["bottleneck"], seeds=[0], recipes={"tiny": TINY_SET},
                 steps=60, episodes=2, agents=4, reference="macad",
-                sources={"truesvo": ["recog:checkpoints/recog-{scenario}-full/best.pt"]})
+                sources={"truesvo": ["recog:checkpoints/recog-{scenario}-sparse-full/best.pt"]})
     suite = Suite(grid, fig3_methods=["macad", "copo"], fig3_episodes=1, fig3_values=[0.0, 1.0],
-                  figs45_variants={"full": "checkpoints/recog-{scenario}-full/best.pt"}, figs45_agents=[4],
+                  figs45_variants={"full": "checkpoints/recog-{scenario}-sparse-full/best.pt"}, figs45_agents=[4],
                   figs45_episodes=1, paper={"bottleneck": {"MACAD": [76.1, 24.1, 75.1]}}).validate()
     out = tmp_path / "out"
     with LocalPool(2) as pool:
@@ -56,7 +56,7 @@ def test_a_tiny_suite_trains_then_writes_every_table_and_figure(tmp_path, monkey
     runs = out / "runs"
     for name in ("bottleneck-macad-tiny-s0/voi/eval-none.csv", "bottleneck-copo-tiny-s0/voi/eval-none.csv",
                  "bottleneck-truesvo-tiny-s0/voi/eval-true.csv", "bottleneck-truesvo-tiny-s0/voi/eval-noise.csv",
-                 "bottleneck-truesvo-tiny-s0/voi/eval-recog-recog-bottleneck-full.csv"):
+                 "bottleneck-truesvo-tiny-s0/voi/eval-recog-recog-bottleneck-sparse-full.csv"):
         assert (runs / name).exists(), name
     for name in ("table1-bottleneck.md", "fig3-bottleneck.md", "fig3-bottleneck.png", "figs45-bottleneck.md",
                  "figs45-bottleneck.png", "README.md", "figs45/recog-curves-bottleneck.csv",
@@ -65,6 +65,13 @@ def test_a_tiny_suite_trains_then_writes_every_table_and_figure(tmp_path, monkey
     table = (out / "table1-bottleneck.md").read_text()
     for row in ("**MACAD**", "**CoPO**", "**TrueSVO**", "**Recog**", "**TrueSVO, neighbours noise**", "| MACAD | 76.1 |"):
         assert row in table, row
+    # The committed network learned another policy's behaviour (the sparse layout's TrueSVO), not this freshly
+    # trained one's: Table I and the figures' index say so, naming both.
+    assert ("Recog: its network checkpoints/recog-bottleneck-sparse-full/best.pt was trained on data of "
+            "checkpoints/bottleneck-truesvo-s0/best.pt (SHA-256 d808fc6daf4f)") in table
+    assert "not of the policy it serves here" in table and "make recog-bottleneck" in table
+    assert "Figs. 4-5, bottleneck: the network(s) ['full'] were trained on data of another decision policy" in \
+        (out / "README.md").read_text()
     # CoPO is evaluated with the coordination factor it learned, and Fig. 3 gives every agent the shared value.
     learned = json.loads((runs / "bottleneck-copo-tiny-s0" / "best.json").read_text())["ego_input"]
     assert read_metadata(runs / "bottleneck-copo-tiny-s0" / "voi" / "eval-none.csv")["ego_input"] == learned

@@ -153,8 +153,8 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
 
 
 def table1_groups(suite: Suite, scenario: str, runs: Path) -> tuple[dict[str, list[str]], list[str]]:
-    """{row label: one evaluation CSV per training seed} of Table I for a scenario, and notes on the rows
-    left out (a seed not evaluated)."""
+    """{row label: one evaluation CSV per training seed} of Table I for a scenario, and notes on its rows: one
+    left out (a seed not evaluated), a Recog row whose network learned another policy's behaviour."""
     from ..voi import slug
 
     groups, notes = {}, []
@@ -171,11 +171,36 @@ def table1_groups(suite: Suite, scenario: str, runs: Path) -> tuple[dict[str, li
             csvs = [runs / _run(suite, scenario, method, s).name / "voi" / f"eval-{slug(source)}.csv" for s in suite.table1.seeds]
             if all(p.exists() for p in csvs):
                 groups[row] = [str(p) for p in csvs]
+                if source.startswith("recog"):
+                    note = recognition_provenance(row, Path(source.split(":", 1)[1]), csvs[0], Path(scenario).name)
+                    if note:
+                        notes.append(note)
             else:
                 missing = [s for s, p in zip(suite.table1.seeds, csvs) if not p.exists()]
                 notes.append(f"{row}: no evaluation of training seed(s) {missing} (not trained here and not committed "
                              "at this recipe: `make reproduce TRAIN=1`, or a failed evaluation: see logs/)")
     return groups, notes
+
+
+def recognition_provenance(row: str, network: Path, evaluation: Path, scenario: str) -> str | None:
+    """A note when the recognition `network` of a Table I row was not trained on data of the decision policy
+    that `evaluation` (the row's first training seed) evaluated: stage 2 is meant to learn the behaviour of
+    the stage-1 policy it serves. None when it was, or when the network's manifest is gone."""
+    from ..checkpoint import read_manifest
+    from ..errors import CheckpointError
+    from ..metrics import read_metadata
+
+    try:
+        recorded = read_manifest(network).get("decision") or {}
+    except CheckpointError:
+        return None
+    evaluated = read_metadata(evaluation)
+    if recorded.get("sha256") and recorded.get("sha256") == evaluated.get("checkpoint_sha256"):
+        return None
+    return (f"{row}: its network {network} was trained on data of {recorded.get('path', 'an unrecorded policy')} "
+            f"(SHA-256 {str(recorded.get('sha256'))[:12]}), not of the policy it serves here, "
+            f"{evaluated.get('checkpoint', evaluation)} ({str(evaluated.get('checkpoint_sha256'))[:12]}): "
+            f"retrain it on that policy's data (`make recog-{scenario}`) for the paper's stage 2")
 
 
 def paper_table(suite: Suite, scenario: str) -> str | None:
@@ -195,6 +220,7 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
     from ..analysis.seeds import seeds_table
     from ..analysis.shared_svo import plot_shared_svo, shared_svo_table
     from ..checkpoint import atomic_write_bytes
+    from ..metrics import read_metadata
 
     written = []
 
@@ -205,7 +231,7 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
     metrics = list(PAPER_METRICS)
     for scenario in suite.table1.scenarios:
         name = Path(scenario).name
-        groups, left_out = table1_groups(suite, scenario, runs)
+        groups, row_notes = table1_groups(suite, scenario, runs)
         parts = [f"# Table I, {name}: {len(suite.table1.seeds)} training seed(s), {suite.table1.episodes} paired episodes per "
                  f"seed from seed {suite.table1.eval_seed}, {suite.table1.agents} agents, random SVOs (copo-fixed: its own "
                  "training normal, redrawn every decision; the same spawns); mean [95 % interval] "
@@ -218,8 +244,9 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
         paper = paper_table(suite, scenario)
         if paper:
             parts.append("The paper's Table I (their simulator; quoted from the paper, not measured here):\n\n" + paper)
-        if left_out:
-            parts.append("Rows left out:\n" + "\n".join(f"- {n}" for n in left_out))
+        if row_notes:
+            parts.append("Notes on the rows (left out, or not what the paper's row is):\n"
+                         + "\n".join(f"- {n}" for n in row_notes))
         put(out / f"table1-{name}.md", "\n\n".join(parts))
 
         items = [f"{LABELS.get(m, m)}={out / 'fig3' / _run(suite, scenario, m, suite.fig3_seed).name}"
@@ -232,6 +259,11 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
             written.append(out / f"fig3-{name}.png")
         curves = out / "figs45" / f"recog-curves-{name}.csv"
         if curves.exists():
+            other = [v for v, same in (read_metadata(curves).get("recog_same_decision_policy") or {}).items() if not same]
+            if other:
+                notes.append(f"Figs. 4-5, {name}: the network(s) {other} were trained on data of another decision policy "
+                             "than the one whose episodes they are scored on (recog-curves' metadata); retrain them "
+                             f"on its data (`make recog-{name}`) for the paper's figures")
             df = read_curves(curves)
             put(out / f"figs45-{name}.md", curves_summary(df))
             plot_curves(df, out / f"figs45-{name}.png")
@@ -244,7 +276,7 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
              f"Every file below is made from the per-episode CSVs under {_rel(runs, out)}/, fig3/ and figs45/ alone.", ""]
     index += [f"- {p.relative_to(out)}" for p in written]
     if notes:
-        index += ["", "Not made, and why:", *[f"- {n}" for n in notes]]
+        index += ["", "Not made, or not as the paper made it, and why:", *[f"- {n}" for n in notes]]
     put(out / "README.md", "\n".join(index))
     return written
 
@@ -290,3 +322,21 @@ def print_plan(suite: Suite, out: Path, train: bool, file=sys.stdout, runs: Path
           file=file)
     print(f"figs 4-5: {suite.figs45_method} seed {suite.figs45_seed}, variants {list(suite.figs45_variants)}, "
           f"agents {suite.figs45_agents}, {suite.figs45_episodes} episodes", file=file)
+
+
+def print_status(suite: Suite, commands: Commands, out: Path, checkpoints: str | Path | None, train: bool,
+                 runs: Path | None = None, file=sys.stdout) -> None:
+    """Where the suite stands, only reading: Table I's runs (experiments/status.py) and what the figures
+    still lack (the notes `reproduce` would write)."""
+    from .status import grid_status, status_table
+
+    out = Path(out)
+    runs = Path(runs) if runs is not None else out / "runs"
+    ckpts = None if (train or checkpoints is None) else Path(checkpoints).resolve()
+    table1 = dataclasses.replace(suite.table1, train=train)
+    print("\nTable I's runs:\n\n" + status_table(grid_status(table1, runs, ckpts or out / "no-committed-runs",
+                                                               commands.train_config)), file=file)
+    tasks, notes = figure_tasks(suite, commands, out, runs.resolve(), ckpts)
+    print(f"\nFigures: {len(tasks)} task(s) ready: " + (", ".join(t.name for t in tasks) or "none"), file=file)
+    for note in notes:
+        print(f"- {note}", file=file)
