@@ -37,10 +37,12 @@ def slug(source: str) -> str:
 
 
 def already_evaluated(out: Path, spec: str, checkpoint: str, episodes: int, seed: int, cfg: EnvConfig, sha: str,
-          neighbour_svo: str | None = "") -> bool:
+          neighbour_svo: str | None = "", source_sha: str | None = None) -> bool:
     """The CSVs of `spec` in `out` already hold this evaluation (same checkpoint, environment config,
     seeds and count, and a complete agents CSV); `neighbour_svo` is the source they must name ("" = `spec`
-    itself, None = whichever: the method's own)."""
+    itself, None = whichever: the method's own); `source_sha`, for a source that runs a network file
+    (recog:PATH), the SHA-256 the CSVs must record for it (a network retrained at the same path is not
+    the evaluated one; CSVs written before the SHA was recorded are evaluated again)."""
     from .metrics import read_metadata, read_rows
 
     ep, ag = out / f"eval-{slug(spec)}.csv", out / f"agents-{slug(spec)}.csv"
@@ -54,6 +56,8 @@ def already_evaluated(out: Path, spec: str, checkpoint: str, episodes: int, seed
     if isinstance(saved, dict):  # written before fields added since (spawn): read with their meaning then
         saved = json.loads(json.dumps(EnvConfig.from_saved(saved).validate().to_dict()))
     source_ok = neighbour_svo is None or meta.get("neighbour_svo") == (neighbour_svo or spec)  # None: any source
+    if source_sha is not None:
+        source_ok = source_ok and meta.get("neighbour_svo_sha256") == source_sha
     return (same and source_ok and saved == config
             and [int(r["seed"]) for r in rows] == list(range(seed, seed + episodes))
             and {int(r["episode"]) for r in agents} == set(range(episodes)))
@@ -79,7 +83,9 @@ def evaluate_sources(cfg: EnvConfig, checkpoint: str, sources: list[str], episod
     for src in parsed:  # a recognition network never scores the episodes of its own dataset (reused CSVs neither)
         check_held_out(src, seed, episodes, cfg.scenario)
     sha = _sha(checkpoint) if reuse else ""  # once for every source's check
-    todo = [(spec, src) for spec, src in zip(sources, parsed) if not (reuse and already_evaluated(out, spec, checkpoint, episodes, seed, cfg, sha))]
+    todo = [(spec, src) for spec, src in zip(sources, parsed)
+            if not (reuse and already_evaluated(out, spec, checkpoint, episodes, seed, cfg, sha,
+                                                source_sha=getattr(src, "fingerprint", None)))]
     if not todo:
         return
     env = SVOEnv(cfg)

@@ -1,4 +1,6 @@
 """SVO sources fill only the neighbour slots; the method decides the ego's; errors name the accepted forms."""
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -9,6 +11,8 @@ from sumo_svo.methods import METHODS, get_method, svo_inputs
 from sumo_svo.stats import bootstrap_mean, paired_difference, ratio_bootstrap, seeds_bootstrap
 from sumo_svo.svo_sources import NoiseSource, parse_source
 from sumo_svo.voi import slug, svo_spread, yield_counts
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def observation(n: int = 3) -> dict:
@@ -202,3 +206,42 @@ def test_reuse_recognises_an_evaluation_already_written(tmp_path):
     assert not already_evaluated(tmp_path, "true", str(ck), 2, 5, EnvConfig(scenario="bottleneck", n_agents=20, spawn="paper").validate(), sha256(ck))
     ck.write_bytes(b"other weights")
     assert not already_evaluated(tmp_path, "true", str(ck), 2, 5, cfg, sha256(ck))  # best.pt changed
+
+
+def test_a_recognition_evaluation_is_reused_only_for_the_same_network_file(tmp_path):
+    # The path names the network; its SHA-256, recorded in the CSVs, says which: a network retrained at the
+    # same path (a run's best.pt, a re-kept checkpoint) is not the one evaluated, and is evaluated again.
+    import json
+    import shutil
+
+    from sumo_svo.checkpoint import sha256
+    from sumo_svo.config import EnvConfig
+    from sumo_svo.recognition.source import RecognitionSource
+    from sumo_svo.voi import already_evaluated
+
+    net = tmp_path / "net" / "best.pt"
+    net.parent.mkdir()
+    for name in ("best.pt", "best.json"):
+        shutil.copy(ROOT / "checkpoints" / "recog-bottleneck-sparse-full" / name, net.parent / name)
+    src = RecognitionSource(str(net))
+    assert src.fingerprint == sha256(net)
+    cfg = EnvConfig(scenario="bottleneck", n_agents=20).validate()
+    ck = tmp_path / "best.pt"
+    ck.write_bytes(b"weights")
+    spec = f"recog:{net}"
+    out = tmp_path / "voi"
+    out.mkdir()
+
+    def written(**extra):
+        meta = {"checkpoint_sha256": sha256(ck), "neighbour_svo": spec, "config": cfg.to_dict(), **extra}
+        (out / "eval-recog-net.csv").write_text("# " + json.dumps(meta) + "\nepisode,seed\n0,5\n")
+        (out / "agents-recog-net.csv").write_text("# {}\nepisode,agent\n0,a\n")
+        return already_evaluated(out, spec, str(ck), 1, 5, cfg, sha256(ck), source_sha=src.fingerprint)
+
+    assert written(neighbour_svo_sha256=src.fingerprint)
+    assert not written(neighbour_svo_sha256="0" * 64)  # another network at that path
+    assert not written()  # written before the SHA was recorded: cannot tell, so evaluated again
+    with open(net, "ab") as fh:  # the file changes after the source was made (a training writing it)
+        fh.write(b"\0")
+    with pytest.raises(ConfigError, match="changed since this evaluation began"):
+        src._ensure(type("Env", (), {"scenario": type("S", (), {"name": "bottleneck"})(), "features": None})())

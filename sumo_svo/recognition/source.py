@@ -42,6 +42,9 @@ class RecognitionSource:
                               f"checkpoint; train one with `sumo-svo train-recog` (accepted forms: {', '.join(accepted_forms())})")
         self.accumulate = accumulate
         self.spec = f"recog{'-mean' if accumulate else ''}:{path}"
+        self.fingerprint = _sha(self.path)
+        """The network file's SHA-256: what the estimates depend on beyond the spec (evaluation CSVs record
+        it, and an evaluation is reused only for the same network, not merely the same path)."""
         self.device = torch.device(device)
         self.net = None
         self.manifest = None
@@ -52,6 +55,9 @@ class RecognitionSource:
         from .load import load_recognition
 
         if self.net is None or self._scenario != env.scenario.name:
+            if _sha(self.path) != self.fingerprint:
+                raise ConfigError(f"{self.path} changed since this evaluation began (a training writing it?): "
+                                  "evaluate a finished or copied network, e.g. `sumo-svo keep` it first")
             self.net, self.manifest = load_recognition(self.path, str(self.device), env.features.static_table())
             if self.manifest["scenario"] != env.scenario.name:
                 raise ConfigError(f"{self.path} was trained on scenario {self.manifest['scenario']!r}, "
@@ -136,6 +142,12 @@ class RecognitionSource:
 
     def step_rows(self) -> list[dict]:
         return [{"step": t, "recog_error": e, "pairs": n} for t, e, n in self.steps]
+
+
+def _sha(path: Path) -> str:
+    from ..checkpoint import sha256
+
+    return sha256(path)
 
 
 register_source("recog", lambda arg: RecognitionSource(arg), "recog:PATH")
