@@ -111,8 +111,8 @@ def rollout(
     nsvo = source_spec(policy)
     source = getattr(policy, "source", None)
     fingerprint = getattr(source, "fingerprint", None)  # a network source: the file's SHA-256 (voi's reuse rule)
-    meta = run_metadata(config=env.cfg.to_dict(), seed=seed, policy=policy_name, neighbour_svo=nsvo,
-                        **({"neighbour_svo_sha256": fingerprint} if fingerprint else {}), **(metadata or {}))
+    extra = {**({"neighbour_svo_sha256": fingerprint} if fingerprint else {}), **(metadata or {})}
+    meta = run_metadata(config=env.cfg.to_dict(), seed=seed, policy=policy_name, neighbour_svo=nsvo, **extra)
     if steps_csv_path and not hasattr(source, "step_rows"):
         raise ConfigError(f"--steps-csv: the neighbour SVO source {source_spec(policy)!r} estimates nothing; "
                           "per-step recognition errors need recog:PATH")

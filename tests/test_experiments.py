@@ -229,13 +229,21 @@ def test_a_grid_that_trains_nothing_skips_what_is_neither_there_nor_committed(tm
     # the bottleneck's committed runs of the layout before 2026-12-17 (their configs name no layout: sparse)
     grid = Grid(methods=["macad", "truesvo"], seeds=[0], steps=100_000, episodes=2, train=False,
                 recipes={"sparse": ["env.spawn=sparse"]},
-                sources={"truesvo": ["constant:0.5", "recog:checkpoints/recog-{scenario}-full/best.pt", "noise"]}).validate()
+                sources={"truesvo": ["constant:0.5", "recog:checkpoints/recog-{scenario}-sparse-full/best.pt", "noise"]}).validate()
     p = plan(grid, COMMANDS, tmp_path / "runs", ROOT / "checkpoints", 1, 100)
     assert p.skipped == [] and [t.name for t in p.tasks] == ["bottleneck-macad-sparse-s0 evaluation",
                                                              "bottleneck-truesvo-sparse-s0 evaluation"]
     truesvo = [r for r in grid.runs() if r.method == "truesvo"][0]
-    assert run_sources(truesvo) == ["true", "noise", "constant:0.5", "recog:checkpoints/recog-bottleneck-full/best.pt"]
+    assert run_sources(truesvo) == ["true", "noise", "constant:0.5", "recog:checkpoints/recog-bottleneck-sparse-full/best.pt"]
     assert p.tasks[1].args[1][p.tasks[1].args[1].index("--sources") + 1:][:4] == run_sources(truesvo)
+    # a network not trained (or not kept) yet: the other sources are evaluated, the missing one is noted
+    grid.sources = {"truesvo": ["constant:0.5", "recog:checkpoints/recog-{scenario}-nowhere/best.pt"]}
+    p = plan(grid.validate(), COMMANDS, tmp_path / "runs", ROOT / "checkpoints", 1, 100)
+    argv = p.tasks[1].args[1]
+    assert argv[argv.index("--sources") + 1:][:3] == ["true", "noise", "constant:0.5"] and "--reuse" == argv[argv.index("--sources") + 4]
+    assert p.tasks[1].args[4] == ["eval-true.csv", "eval-noise.csv", "eval-constant-0.5.csv"]
+    assert any("recog:checkpoints/recog-bottleneck-nowhere/best.pt not evaluated: no such network file" in n for _, n in p.notes)
+    grid.sources = {}
     grid.methods, grid.sources = ["ownsvo", "macad"], {}
     p = plan(grid.validate(), COMMANDS, tmp_path / "runs", tmp_path / "nothing", 1, 100)
     assert p.tasks == [] and p.skipped == ["bottleneck-ownsvo-sparse-s0", "bottleneck-macad-sparse-s0"]
@@ -347,3 +355,32 @@ def test_every_committed_grid_file_is_valid(path):
         return
     grid = Grid.from_toml(path).validate()
     assert grid.runs() and grid.eval_seed >= 50000  # held out from every training episode
+
+
+def test_every_chunk_of_a_parallel_evaluation_scores_the_network_it_began_with(monkeypatch, tmp_path):
+    # The parent hashes the recog network once (the CSVs record it); a worker whose copy differs (the file
+    # replaced between chunks) stops with the reason instead of mixing two networks in one CSV.
+    from types import SimpleNamespace
+
+    from sumo_svo.experiments import episodes
+
+    policy = SimpleNamespace(source=SimpleNamespace(fingerprint="b" * 64))
+    monkeypatch.setattr(episodes, "_policy", lambda *args: (None, policy))
+    with pytest.raises(ConfigError, match="the network file changed since this evaluation began"):
+        episodes.eval_chunk({}, "best.pt", "recog:net.pt", "cpu", 1, 0, 0, 1, (True, False, False),
+                            {"neighbour_svo_sha256": "a" * 64})
+    seen = {}
+
+    class Pool:
+        workers = 1
+
+        def run(self, tasks):
+            seen["metadata"] = tasks[0].args[-1]
+            return iter(())
+
+    net = tmp_path / "net.pt"
+    net.write_bytes(b"weights")
+    from sumo_svo.checkpoint import sha256
+
+    episodes.parallel_eval(Pool(), {}, "best.pt", f"recog:{net}", 1, 0, None, metadata={"x": 1})
+    assert seen["metadata"] == {"x": 1, "neighbour_svo_sha256": sha256(net)}

@@ -67,9 +67,13 @@ def test_a_tiny_suite_trains_then_writes_every_table_and_figure(tmp_path, monkey
         assert row in table, row
     # The committed network learned another policy's behaviour (the sparse layout's TrueSVO), not this freshly
     # trained one's: Table I and the figures' index say so, naming both.
+    # (the path its manifest records holds another policy since, which the note says)
     assert ("Recog: its network checkpoints/recog-bottleneck-sparse-full/best.pt was trained on data of "
-            "checkpoints/bottleneck-truesvo-s0/best.pt (SHA-256 d808fc6daf4f)") in table
-    assert "not of the policy it serves here" in table and "make recog-bottleneck" in table
+            "checkpoints/bottleneck-truesvo-s0/best.pt as it was then (another file holds that path now) "
+            "(SHA-256 d808fc6daf4f)") in table
+    assert "not of the policy it serves here" in table
+    evaluated = runs / "bottleneck-truesvo-tiny-s0" / "best.pt"
+    assert f"`make recog-bottleneck DECISION={evaluated}`, then `sumo-svo keep runs/recog-bottleneck-full" in table
     assert "Figs. 4-5, bottleneck: the network(s) ['full'] were trained on data of another decision policy" in \
         (out / "README.md").read_text()
     # CoPO is evaluated with the coordination factor it learned, and Fig. 3 gives every agent the shared value.
@@ -92,3 +96,38 @@ def test_a_tiny_suite_trains_then_writes_every_table_and_figure(tmp_path, monkey
     assert (again / "table1-bottleneck.md").read_text() == table
     assert f"under {runs}/" in (again / "README.md").read_text()
     assert (runs / "seeds-bottleneck-tiny.md").exists()  # the over-seeds table of the suite's grid, in the runs folder
+
+    # Recog's CSVs record the network file's SHA-256, and an evaluation is reused only for that file: a CSV
+    # that names another network at the same path is evaluated again, and only that one.
+    from sumo_svo.checkpoint import sha256
+
+    recog_csv = runs / "bottleneck-truesvo-tiny-s0" / "voi" / "eval-recog-recog-bottleneck-sparse-full.csv"
+    network = ROOT / "checkpoints" / "recog-bottleneck-sparse-full" / "best.pt"
+    assert read_metadata(recog_csv)["neighbour_svo_sha256"] == sha256(network)
+    lines = recog_csv.read_text().splitlines(keepends=True)
+    meta = read_metadata(recog_csv)
+    meta["neighbour_svo_sha256"] = "0" * 64
+    recog_csv.write_text("# " + json.dumps(meta) + "\n" + "".join(lines[1:]))
+    stamps = {p: p.stat().st_mtime_ns for p in csvs}
+    with LocalPool(2) as pool:
+        assert reproduce(suite, Commands(main, train_config_of), pool, tmp_path / "third", checkpoints=None,
+                         resamples=100, runs=runs) == 0
+    assert [p for p in csvs if p.stat().st_mtime_ns != stamps[p]] == [recog_csv]
+    assert read_metadata(recog_csv)["neighbour_svo_sha256"] == sha256(network)
+
+
+def test_the_recog_provenance_note_only_when_the_network_learned_another_policy(tmp_path):
+    from sumo_svo.experiments.reproduce import recognition_provenance
+
+    network = tmp_path / "net" / "best.pt"
+    network.parent.mkdir()
+    network.write_bytes(b"net")
+    (tmp_path / "net" / "best.json").write_text(json.dumps({"kind": "recognition", "decision": {
+        "path": "runs/a/best.pt", "sha256": "a" * 64}}))
+    csv = tmp_path / "eval-recog-net.csv"
+    for sha, noted in (("a" * 64, False), ("b" * 64, True)):
+        csv.write_text("# " + json.dumps({"checkpoint": "runs/a/best.pt", "checkpoint_sha256": sha}) + "\nepisode\n0\n")
+        note = recognition_provenance("Recog", network, csv, "merge")
+        assert (note is not None) == noted, note
+    assert "trained on data of runs/a/best.pt (SHA-256 aaaaaaaaaaaa)" in note and "make recog-merge DECISION=runs/a/best.pt" in note
+    assert recognition_provenance("Recog", tmp_path / "gone.pt", csv, "merge") is None  # no manifest to tell by

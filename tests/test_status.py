@@ -1,7 +1,8 @@
-"""`sumo-svo sweep --status`: where each run of a grid stands, read from its folder by the sweep's and the
-trainer's own rules, without touching anything."""
+"""`sumo-svo sweep --status` and `reproduce --dry-run`: where each run of a grid stands, read from its folder
+by the sweep's and the trainer's own rules, without touching anything."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -15,15 +16,21 @@ from sumo_svo.experiments.status import grid_status, status_table, training_prog
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "checkpoints"
+EVALUATED = ROOT / "docs" / "results" / "stage1" / "bottleneck-truesvo-s0" / "voi"  # 200 episodes from 100000
 HEADER = "episode,train_step,wall_s\n"
 
 
-def a_stopped_run(folder: Path, steps: list[int], walls: list[float]) -> None:
-    """A run folder cut off mid-training: its config (budget 100,000) and a train.csv, no final.pt."""
+def a_stopped_run(folder: Path, steps: list[int], walls: list[float | None], latest: int | None = None) -> None:
+    """A run folder cut off mid-training: its config (budget 100,000), a train.csv, no final.pt, and a
+    `latest` checkpoint at decision `latest` (a resume continues there)."""
     folder.mkdir(parents=True)
     shutil.copy(COMMITTED / "bottleneck-truesvo-s0" / "config.json", folder / "config.json")
-    rows = "".join(f"{k},{s},{w}\n" for k, (s, w) in enumerate(zip(steps, walls)))
+    rows = "".join(f"{k},{s},{'' if w is None else w}\n" for k, (s, w) in enumerate(zip(steps, walls)))
     (folder / "train.csv").write_text('# {"commit": "x"}\n' + HEADER + rows)
+    if latest is not None:
+        (folder / f"ckpt-{latest:09d}.json").write_text(json.dumps({"step": latest}))
+        (folder / f"ckpt-{latest:09d}.pt").write_bytes(b"")
+        (folder / "latest").write_text(f"ckpt-{latest:09d}.pt")
 
 
 def test_training_progress_is_the_last_episodes_decisions_over_their_wall_time(tmp_path):
@@ -31,41 +38,74 @@ def test_training_progress_is_the_last_episodes_decisions_over_their_wall_time(t
     step, rate = training_progress(tmp_path / "run")
     assert step == 500
     assert rate == pytest.approx((500 - 100) / (10.0 + 10.0 + 20.0))  # the first row only marks where it starts
+    a_stopped_run(tmp_path / "gaps", [100, 200, 300, 400], [None, None, 10.0, None])
+    assert training_progress(tmp_path / "gaps") == (400, pytest.approx(100 / 10.0))  # only episodes that timed themselves
     assert training_progress(tmp_path / "none") == (None, None)
+
+
+def statuses(grid: Grid, runs: Path) -> dict:
+    return {r.name: r for r in grid_status(grid.validate(), runs, COMMITTED, train_config_of)}
 
 
 def test_the_status_of_every_state_a_run_can_be_in(tmp_path, capsys):
     runs = tmp_path / "runs"
-    grid = Grid(methods=["truesvo", "macad"], scenarios=["bottleneck"], seeds=[0, 1, 2], steps=100_000).validate()
-    finished = runs / "bottleneck-truesvo-s0"  # trained to its budget here, and evaluated
+    grid = Grid(methods=["truesvo", "macad"], scenarios=["bottleneck"], seeds=[0, 1, 2], steps=100_000,
+                episodes=200, eval_seed=100_000).validate()
+    finished = runs / "bottleneck-truesvo-s0"  # trained to its budget here, and evaluated by the sweep
     shutil.copytree(COMMITTED / "bottleneck-truesvo-s0", finished)
     (finished / "voi").mkdir()
     for source in ("true", "noise"):
-        (finished / "voi" / f"eval-{source}.csv").write_text("")
-    a_stopped_run(runs / "bottleneck-truesvo-s1", [1000, 1100, 1300], [5.0, 10.0, 10.0])
+        shutil.copy(EVALUATED / f"eval-{source}.csv", finished / "voi" / f"eval-{source}.csv")
+    a_stopped_run(runs / "bottleneck-truesvo-s1", [1000, 1100, 1300], [5.0, 10.0, 10.0], latest=1000)
 
-    rows = {r.name: r for r in grid_status(grid, runs, COMMITTED, train_config_of)}
+    rows = statuses(grid, runs)
     r = rows["bottleneck-truesvo-s0"]
-    budget = json.loads((finished / "config.json").read_text())["total_steps"]
-    assert (r.state, r.step, r.evaluated, r.hours_left) == ("finished", json.loads((finished / "final.json").read_text())["step"], True, None)
-    assert r.step == budget
-    r = rows["bottleneck-truesvo-s1"]
-    assert (r.state, r.step, r.budget, r.pid) == ("stopped", 1300, 100_000, None)
-    assert r.rate == pytest.approx(15.0) and r.hours_left == pytest.approx((100_000 - 1300) / 15.0 / 3600)
+    assert (r.state, r.step, r.budget, r.evaluated, r.hours_left) == ("finished", 100_000, 100_000, True, None)
+    r = rows["bottleneck-truesvo-s1"]  # a resume continues from `latest`, not from train.csv's last episode
+    assert (r.state, r.step, r.budget, r.pid) == ("stopped", 1000, 100_000, None)
+    assert r.rate == pytest.approx(15.0) and r.hours_left == pytest.approx((100_000 - 1000) / 15.0 / 3600)
     assert rows["bottleneck-truesvo-s2"].state == "not started" and rows["bottleneck-truesvo-s2"].folder is None
     r = rows["bottleneck-macad-s0"]  # committed at this recipe: the sweep evaluates it, trains nothing
     assert (r.state, r.folder, r.evaluated) == ("committed", COMMITTED / "bottleneck-macad-s0", False)
 
-    (runs / "bottleneck-truesvo-s1" / ".lock").write_text(str(os.getpid()))  # a live process trains there
-    r = {r.name: r for r in grid_status(grid, runs, COMMITTED, train_config_of)}["bottleneck-truesvo-s1"]
-    assert (r.state, r.pid) == ("training", os.getpid())
-    (finished / "final.pt").unlink()  # no final checkpoint: not finished, whatever train.csv says
-    r = {r.name: r for r in grid_status(grid, runs, COMMITTED, train_config_of)}["bottleneck-truesvo-s0"]
-    assert r.state == "stopped" and not r.evaluated
-
     table = status_table(list(rows.values()))
-    assert "| bottleneck-truesvo-s1 | stopped | 1,300 / 100,000 | 15.0 | 1.8 h | no |" in table
-    assert "3 of 6 runs trained, 1 evaluated" in table and "2 not started counted at" in table  # macad s0, s1 committed
+    assert "| bottleneck-truesvo-s1 | stopped | 1,000 / 100,000 | 15.0 | 1.8 h | no |" in table
+    assert "3 of 6 runs trained, 1 evaluated" in table  # macad s0, s1 committed
+    assert "summed over the 3 runs still to train" in table and "2 without a rate of their own" in table
+
+    # The evaluation must be the sweep's: of that checkpoint, on the grid's episodes.
+    assert not statuses(dataclasses.replace(grid, episodes=199), runs)["bottleneck-truesvo-s0"].evaluated
+    assert not statuses(dataclasses.replace(grid, eval_seed=0), runs)["bottleneck-truesvo-s0"].evaluated
+    # A larger budget: the sweep's `train --resume --steps` trains the finished run on.
+    r = statuses(dataclasses.replace(grid, steps=200_000), runs)["bottleneck-truesvo-s0"]
+    assert (r.state, r.step, r.budget, r.evaluated) == ("stopped", 100_000, 200_000, False)
+    # A grid that trains nothing skips what is not finished, and counts no time for it.
+    nothing = statuses(dataclasses.replace(grid, train=False), runs)
+    assert [nothing[n].state for n in ("bottleneck-truesvo-s0", "bottleneck-truesvo-s1", "bottleneck-truesvo-s2")] == \
+        ["finished", "skipped", "skipped"]
+    assert "still to train" not in status_table(list(nothing.values()))
+    # A folder of another budget: taken and trained on when the sweep trains, not taken when it only evaluates.
+    other = tmp_path / "other"
+    shutil.copytree(finished, other / finished.name)
+    config = json.loads((finished / "config.json").read_text())
+    (other / finished.name / "config.json").write_text(json.dumps({**config, "total_steps": 50_000}))
+    assert statuses(grid, other)["bottleneck-truesvo-s0"].state == "finished"
+    r = statuses(dataclasses.replace(grid, train=False), other)["bottleneck-truesvo-s0"]
+    assert r.state == "trained otherwise" and "total_steps: 50000 -> 100000" in r.note and "skips it" in r.note
+    # Another recipe in the run folder: the sweep's resume refuses it.
+    r = statuses(dataclasses.replace(grid, recipes={"default": ["sac.batch_size=64"]}), runs)["bottleneck-truesvo-s0"]
+    assert r.state == "trained otherwise" and "sac.batch_size: 256 -> 64" in r.note
+    # A network source that does not exist: the sweep evaluates the others and notes it.
+    noted = statuses(dataclasses.replace(grid, sources={"truesvo": ["recog:nowhere/best.pt"]}), runs)
+    r = noted["bottleneck-truesvo-s0"]
+    assert r.evaluated and "no such network file): recog:nowhere/best.pt" in r.note
+
+    (runs / "bottleneck-truesvo-s1" / ".lock").write_text(str(os.getpid()))  # a live process trains there
+    r = statuses(grid, runs)["bottleneck-truesvo-s1"]
+    assert (r.state, r.pid, r.step) == ("training", os.getpid(), 1300)  # its live progress: the last episode
+    (finished / "final.pt").unlink()  # no final checkpoint: not finished, whatever train.csv says
+    r = statuses(grid, runs)["bottleneck-truesvo-s0"]
+    assert r.state == "stopped" and not r.evaluated
 
     before = sorted((p, p.stat().st_mtime_ns) for p in runs.rglob("*"))
     grid_file = tmp_path / "grid.toml"
@@ -82,7 +122,10 @@ def test_reproduce_dry_run_says_what_the_suite_still_lacks(tmp_path, capsys, mon
     assert main(["reproduce", "--dry-run", "--runs", str(runs), "--scenarios", "bottleneck"]) == 0
     out = capsys.readouterr().out
     assert "Table I's runs:" in out and "| bottleneck-macad-s0 | committed |" in out
-    assert "| bottleneck-copo-s0 | not started |" in out
-    # the bottleneck's committed networks learned the sparse layout's policy: they no longer take the default names
+    assert "| bottleneck-copo-s0 | skipped |" in out  # without --train the suite trains nothing
+    # the bottleneck's committed networks learned the sparse layout's policy: they no longer take the default
+    # names, so Recog's row waits for the networks of this layout's TrueSVO, and the dry run says how to make them
+    assert "not evaluated (no such network file): recog:checkpoints/recog-bottleneck-full/best.pt" in out
     assert "Figs. 4-5, bottleneck: recognition networks missing: ['checkpoints/recog-bottleneck-full/best.pt'" in out
+    assert "`make recog-bottleneck DECISION=checkpoints/bottleneck-truesvo-s0/best.pt`, then `sumo-svo keep" in out
     assert not runs.exists()  # a dry run writes nothing

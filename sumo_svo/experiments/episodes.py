@@ -17,6 +17,7 @@ import tempfile
 from pathlib import Path
 
 from ..pool import Pool, Task
+from .grid import NETWORK_SOURCES
 
 _CACHE: dict = {}  # this worker's environment and policy: {"key": ..., "env": ..., "policy": ...}
 
@@ -28,9 +29,11 @@ def chunks(episodes: int, workers: int) -> list[tuple[int, int]]:
     return [(k, min(size, episodes - k)) for k in range(0, episodes, size)]
 
 
-def _policy(env_cfg: dict, checkpoint: str, neighbour_svo: str | None, device: str, threads: int):
-    """This worker's environment and deterministic policy for the evaluation, built once per worker."""
-    key = json.dumps([env_cfg, checkpoint, neighbour_svo, device], sort_keys=True)
+def _policy(env_cfg: dict, checkpoint: str, neighbour_svo: str | None, device: str, threads: int,
+            network_sha: str | None = None):
+    """This worker's environment and deterministic policy for the evaluation, built once per worker (again
+    when the network file of its source is another: `network_sha`)."""
+    key = json.dumps([env_cfg, checkpoint, neighbour_svo, device, network_sha], sort_keys=True)
     if _CACHE.get("key") == key:
         return _CACHE["env"], _CACHE["policy"]
     if "env" in _CACHE:
@@ -62,7 +65,15 @@ def eval_chunk(env_cfg: dict, checkpoint: str, neighbour_svo: str | None, device
     `files` asks for them (episodes, agents, steps), of the per-agent and per-step CSVs."""
     from ..evaluate import rollout
 
-    env, policy = _policy(env_cfg, checkpoint, neighbour_svo, device, threads)
+    expected = metadata.get("neighbour_svo_sha256")
+    env, policy = _policy(env_cfg, checkpoint, neighbour_svo, device, threads, expected)
+    got = getattr(getattr(policy, "source", None), "fingerprint", None)
+    if expected and got != expected:  # every chunk scores the network the evaluation began with
+        from ..errors import ConfigError
+
+        raise ConfigError(f"{neighbour_svo}: the network file changed since this evaluation began (SHA-256 "
+                          f"{expected[:12]} -> {str(got)[:12]}; a training writing it?): evaluate a finished or "
+                          "copied network, e.g. `sumo-svo keep` it first")
     with tempfile.TemporaryDirectory(prefix="sumo-svo-eval-") as tmp:
         paths = {name: os.path.join(tmp, f"{name}.csv") if want else None
                  for name, want in zip(("episodes", "agents", "steps"), files)}
@@ -88,8 +99,14 @@ def parallel_eval(pool: Pool, env_cfg: dict, checkpoint: str, neighbour_svo: str
     """Play `episodes` episodes on `pool`; write the CSVs in episode order (each chunk as soon as those
     before it are written) and return the per-episode rows (numbers as float)."""
     want = (True, bool(agents_csv_path), bool(steps_csv_path))
+    metadata = dict(metadata or {})
+    prefix, _, path = (neighbour_svo or "").partition(":")
+    if prefix in NETWORK_SOURCES and Path(path).is_file():  # what every chunk must score, and the CSVs record
+        from ..checkpoint import sha256
+
+        metadata["neighbour_svo_sha256"] = sha256(Path(path))
     tasks = [Task(f"episodes {a}-{a + n - 1}", eval_chunk,
-                  (env_cfg, str(checkpoint), neighbour_svo, device, threads, seed, a, n, want, metadata or {}), fresh=False)
+                  (env_cfg, str(checkpoint), neighbour_svo, device, threads, seed, a, n, want, metadata), fresh=False)
              for a, n in chunks(episodes, pool.workers)]
     handles = {}
     for name, path in (("episodes", csv_path), ("agents", agents_csv_path), ("steps", steps_csv_path)):

@@ -154,6 +154,22 @@ def run_sources(run: "Run") -> list[str]:
     return own + [s for s in extra if s not in own]
 
 
+NETWORK_SOURCES = ("recog", "recog-mean")
+"""Source prefixes whose argument is a network file (recog:PATH, recog-mean:PATH)."""
+
+
+def missing_networks(sources: list[str]) -> list[str]:
+    """The sources of `sources` that name a network file which does not exist (yet): a stage-2 network not
+    trained or not kept. The sweep evaluates the other sources and notes these, rather than failing the
+    whole evaluation of the run."""
+    out = []
+    for spec in sources:
+        prefix, _, path = spec.partition(":")
+        if prefix in NETWORK_SOURCES and path and not Path(path).exists():
+            out.append(spec)
+    return out
+
+
 def svo_tag(svo: str) -> str:
     return "" if svo == "random" else "-" + svo.replace(":", "").replace(",", "")
 

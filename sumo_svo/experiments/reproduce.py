@@ -36,7 +36,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from ..pool import Pool, Task
-from .grid import QUICK_SET, Grid, Run, load_toml, run_sources
+from .grid import QUICK_SET, Grid, Run, load_toml, missing_networks, run_sources
 from .sweep import STOPPED, Commands, _cli, _rel, _say, run_sweep
 
 LABELS = {"macad": "MACAD", "copo": "CoPO", "copo-fixed": "CoPO (fixed SVO)", "truesvo": "TrueSVO", "ownsvo": "ownsvo"}
@@ -142,7 +142,8 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
         missing = [p for p in variants.values() if not Path(p).exists()]
         if ckpt is None or not variants or missing:
             notes.append(f"Figs. 4-5, {name}: " + (f"no {run.name}" if ckpt is None else
-                                                    f"recognition networks missing: {missing or 'none listed'}"))
+                                                    f"recognition networks missing: {missing or 'none listed'}"
+                                                    + (f"; {recognition_remedy(name, _rel(ckpt))}" if missing else "")))
             continue
         argv = ["recog-curves", "--decision", str(ckpt), "--recog", *[f"{k}={v}" for k, v in variants.items()],
                 "--agents", *[str(a) for a in suite.figs45_agents], "--episodes", str(suite.figs45_episodes),
@@ -175,6 +176,9 @@ def table1_groups(suite: Suite, scenario: str, runs: Path) -> tuple[dict[str, li
                     note = recognition_provenance(row, Path(source.split(":", 1)[1]), csvs[0], Path(scenario).name)
                     if note:
                         notes.append(note)
+            elif missing_networks([source]):
+                notes.append(f"{row}: its network {source.partition(':')[2]} does not exist yet: "
+                             + recognition_remedy(Path(scenario).name, "the TrueSVO seed-0 checkpoint"))
             else:
                 missing = [s for s, p in zip(suite.table1.seeds, csvs) if not p.exists()]
                 notes.append(f"{row}: no evaluation of training seed(s) {missing} (not trained here and not committed "
@@ -197,10 +201,27 @@ def recognition_provenance(row: str, network: Path, evaluation: Path, scenario: 
     evaluated = read_metadata(evaluation)
     if recorded.get("sha256") and recorded.get("sha256") == evaluated.get("checkpoint_sha256"):
         return None
-    return (f"{row}: its network {network} was trained on data of {recorded.get('path', 'an unrecorded policy')} "
-            f"(SHA-256 {str(recorded.get('sha256'))[:12]}), not of the policy it serves here, "
-            f"{evaluated.get('checkpoint', evaluation)} ({str(evaluated.get('checkpoint_sha256'))[:12]}): "
-            f"retrain it on that policy's data (`make recog-{scenario}`) for the paper's stage 2")
+    source = recorded.get("path", "an unrecorded policy")
+    now = _file_sha(Path(recorded["path"])) if recorded.get("path") else None
+    if now is not None and now != recorded.get("sha256"):
+        source += " as it was then (another file holds that path now)"
+    return (f"{row}: its network {network} was trained on data of {source} (SHA-256 {str(recorded.get('sha256'))[:12]}), "
+            f"not of the policy it serves here, {evaluated.get('checkpoint', evaluation)} "
+            f"({str(evaluated.get('checkpoint_sha256'))[:12]}): "
+            + recognition_remedy(scenario, evaluated.get("checkpoint", "that checkpoint")))
+
+
+def recognition_remedy(scenario: str, decision: str) -> str:
+    """How to make the network a Table I row or Figs. 4-5 need: stage 2 on the decision checkpoint, kept
+    where the suite looks for it."""
+    return (f"`make recog-{scenario} DECISION={decision}`, then `sumo-svo keep runs/recog-{scenario}-full "
+            f"runs/recog-{scenario}-wo-map runs/recog-{scenario}-wo-attention` (into checkpoints/)")
+
+
+def _file_sha(path: Path) -> str | None:
+    from ..checkpoint import sha256
+
+    return sha256(path) if path.is_file() else None
 
 
 def paper_table(suite: Suite, scenario: str) -> str | None:
@@ -261,9 +282,10 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
         if curves.exists():
             other = [v for v, same in (read_metadata(curves).get("recog_same_decision_policy") or {}).items() if not same]
             if other:
+                decision = read_metadata(curves).get("decision", "that checkpoint")
                 notes.append(f"Figs. 4-5, {name}: the network(s) {other} were trained on data of another decision policy "
-                             "than the one whose episodes they are scored on (recog-curves' metadata); retrain them "
-                             f"on its data (`make recog-{name}`) for the paper's figures")
+                             f"than {decision}, whose episodes they are scored on (recog-curves' metadata): "
+                             + recognition_remedy(name, decision))
             df = read_curves(curves)
             put(out / f"figs45-{name}.md", curves_summary(df))
             plot_curves(df, out / f"figs45-{name}.png")
@@ -314,7 +336,8 @@ def reproduce(suite: Suite, commands: Commands, pool: Pool, out: str | Path, che
     return 1 if failed else status
 
 
-def print_plan(suite: Suite, out: Path, train: bool, file=sys.stdout, runs: Path | None = None) -> None:
+def print_plan(suite: Suite, out: Path, train: bool, file=None, runs: Path | None = None) -> None:
+    file = file or sys.stdout  # at call time (a captured or redirected stdout)
     g = suite.table1
     print(f"table I: {g.methods} x {g.scenarios} x seeds {g.seeds}, {g.episodes} episodes from {g.eval_seed}"
           f"{', trained first' if train else ''} -> {runs if runs is not None else out / 'runs'}", file=file)
@@ -325,9 +348,10 @@ def print_plan(suite: Suite, out: Path, train: bool, file=sys.stdout, runs: Path
 
 
 def print_status(suite: Suite, commands: Commands, out: Path, checkpoints: str | Path | None, train: bool,
-                 runs: Path | None = None, file=sys.stdout) -> None:
+                 runs: Path | None = None, file=None) -> None:
     """Where the suite stands, only reading: Table I's runs (experiments/status.py) and what the figures
     still lack (the notes `reproduce` would write)."""
+    file = file or sys.stdout
     from .status import grid_status, status_table
 
     out = Path(out)

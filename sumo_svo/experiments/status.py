@@ -4,11 +4,18 @@ no lock is taken, no file written, so it is safe beside a sweep that is training
 For each run of the grid, in the sweep's own order and by its own rules (sweep.plan):
 - where it comes from: its run folder under `runs`, or the committed run under `checkpoints` that the sweep
   would evaluate instead (same recipe), or neither yet;
-- its state: finished (keep.unfinished, the trainer's own rule), training (a live process holds its run
-  lock), stopped (a folder short of its budget that nothing holds: the same sweep resumes it), not started;
-- its progress (the last episode's decision count in train.csv against the budget), the recent training
-  rate (decisions per second of wall time over its last episodes) and, from it, the time left;
-- whether its evaluation is there: every `voi/eval-<source>.csv` the sweep writes for it.
+- its state: finished (the grid's budget reached: the sweep's `train --resume --steps` has nothing to do;
+  under `train = false`, the trainer's own rule, keep.unfinished), training (a live process holds its run
+  lock), stopped (short of the budget and nothing holds it: the same sweep resumes it from its `latest`
+  checkpoint), not started, "trained otherwise" (its folder's recipe is not the grid's: the sweep's resume
+  refuses it), skipped (the grid trains nothing and the run is not finished or not there);
+- its progress (decisions: a training's last episode in train.csv; a stopped run's `latest` checkpoint,
+  where a resume continues), its recent training rate (decisions per second of the wall time of its last
+  episodes, evaluations and checkpoint saves between them left out) and, from it, the time left;
+- whether its evaluation is done: every `voi/eval-<source>.csv` the sweep would write for it, of the
+  checkpoint it evaluates (SHA-256), on the grid's episode seeds, and for a network source of that network
+  file (what `voi --reuse` checks besides the environment config). A network source whose file does not
+  exist is not evaluated by the sweep (its note says so), so it is left out of this check too.
 """
 from __future__ import annotations
 
@@ -18,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .grid import Grid, Run, committed_differences, run_sources
+from .grid import Grid, Run, committed_differences, missing_networks, run_sources
 from .keep import unfinished
 from ..metrics import read_rows
 from ..runs import lock_holder
@@ -30,9 +37,9 @@ RATE_EPISODES = 20
 @dataclass(frozen=True)
 class RunStatus:
     name: str
-    state: str  # "finished", "committed", "training", "stopped", "not started"
+    state: str  # "finished", "committed", "training", "stopped", "not started", "trained otherwise", "skipped"
     folder: Path | None  # what the sweep trains or evaluates: the run folder or the committed run
-    step: int | None = None  # decisions trained (train.csv's last episode)
+    step: int | None = None  # decisions trained
     budget: int | None = None
     rate: float | None = None  # decisions per second over the last RATE_EPISODES episodes
     pid: int | None = None  # the live process that holds the run folder
@@ -40,15 +47,20 @@ class RunStatus:
     note: str = ""
 
     @property
+    def pending(self) -> bool:
+        """Training the sweep still has to do."""
+        return self.state in ("training", "stopped", "not started")
+
+    @property
     def hours_left(self) -> float | None:
-        if self.step is None or self.budget is None or not self.rate or self.state not in ("training", "stopped"):
+        if not self.pending or self.budget is None or not self.rate:
             return None
-        return max(self.budget - self.step, 0) / self.rate / 3600.0
+        return max(self.budget - (self.step or 0), 0) / self.rate / 3600.0
 
 
 def training_progress(folder: Path) -> tuple[int | None, float | None]:
-    """(decisions trained, decisions per second of recent wall time) from a run folder's train.csv; Nones
-    when it has no episode yet."""
+    """(decisions trained by the last episode, decisions per second of recent wall time) from a run folder's
+    train.csv; Nones when it has no episode yet. The rate covers the episodes that record their wall time."""
     path = folder / "train.csv"
     if not path.is_file():
         return None, None
@@ -58,50 +70,110 @@ def training_progress(folder: Path) -> tuple[int | None, float | None]:
         return None, None
     if not rows:
         return None, None
-    step = int(float(rows[-1]["train_step"]))
-    recent = rows[-(RATE_EPISODES + 1):]
-    rate = None
-    if len(recent) >= 2:
-        wall = sum(float(r.get("wall_s") or 0.0) for r in recent[1:])
-        done = step - int(float(recent[0]["train_step"]))
-        rate = done / wall if wall > 0 and done > 0 else None
-    return step, rate
+    steps = [int(float(r["train_step"])) for r in rows]
+    recent = range(max(1, len(rows) - RATE_EPISODES), len(rows))
+    done = wall = 0.0
+    for k in recent:  # each episode's decisions over its own wall time
+        w = rows[k].get("wall_s")
+        if w not in (None, ""):
+            done += steps[k] - steps[k - 1]
+            wall += float(w)
+    return steps[-1], (done / wall if wall > 0 and done > 0 else None)
 
 
-def _budget(folder: Path) -> int | None:
+def _manifest(path: Path) -> dict:
     try:
-        return int(json.loads((folder / "config.json").read_text())["total_steps"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def _latest_step(folder: Path) -> int | None:
+    """The decision count of the checkpoint a resume continues from."""
+    from ..checkpoint import latest
+
+    path = latest(folder)
+    step = _manifest(path.with_suffix(".json")).get("step") if path is not None else None
+    return int(step) if step is not None else None
+
+
+def evaluation_done(voi: Path, sources: list[str], checkpoint: Path, grid: Grid) -> bool:
+    """Every source's eval CSV in `voi` holds the sweep's evaluation of `checkpoint` (its SHA-256 as its
+    manifest records it), on episodes eval_seed .. eval_seed + episodes - 1, and a network source's CSV
+    that network file's SHA-256."""
+    from ..checkpoint import sha256
+    from ..metrics import read_metadata
+    from ..voi import slug
+    from .grid import NETWORK_SOURCES
+
+    sha = _manifest(checkpoint.with_suffix(".json")).get("sha256")
+    seeds = list(range(grid.eval_seed, grid.eval_seed + grid.episodes))
+    for spec in sources:
+        csv = voi / f"eval-{slug(spec)}.csv"
+        try:
+            meta, rows = read_metadata(csv), read_rows(csv)
+        except (OSError, ValueError):
+            return False
+        if sha is None or meta.get("checkpoint_sha256") != sha:
+            return False
+        try:
+            if [int(r["seed"]) for r in rows] != seeds:
+                return False
+        except (KeyError, ValueError):
+            return False
+        prefix, _, path = spec.partition(":")
+        if prefix in NETWORK_SOURCES and meta.get("neighbour_svo_sha256") != sha256(Path(path)):
+            return False
+    return True
 
 
 def run_status(run: Run, runs: Path, checkpoints: Path, train_config: Callable[[list[str]], Any]) -> RunStatus:
     """The state of one grid run (see the module's docstring)."""
-    from ..voi import slug
-
+    grid = run.grid
     folder, committed = runs / run.name, checkpoints / run.name
-    evals = [folder / "voi" / f"eval-{slug(s)}.csv" for s in run_sources(run)]
-    evaluated = all(p.is_file() for p in evals)
+    sources = run_sources(run)
+    absent = missing_networks(sources)
+    sources = [s for s in sources if s not in absent]
+    note = f"not evaluated (no such network file): {', '.join(absent)}" if absent else ""
+    want = run.wanted_config(train_config)
     if not (folder / "config.json").exists():
-        found = committed_differences(committed, run.wanted_config(train_config))
+        found = committed_differences(committed, want)
         if found is not None and not found[0]:
-            return RunStatus(run.name, "committed", committed, evaluated=evaluated)
-        note = "" if found is None else f"{committed} was trained otherwise: " + ", ".join(found[0])
-        return RunStatus(run.name, "not started", None, budget=run.grid.steps, note=note)
+            return RunStatus(run.name, "committed", committed, evaluated=evaluation_done(folder / "voi", sources,
+                                                                                         committed / "best.pt", grid),
+                             note=note)
+        if found is not None:
+            note = "; ".join(x for x in (f"{committed} was trained otherwise: " + ", ".join(found[0]), note) if x)
+        state = "not started" if grid.train else "skipped"
+        return RunStatus(run.name, state, None, budget=grid.steps, note=note)
     step, rate = training_progress(folder)
     pid = lock_holder(folder)
-    why = unfinished(folder)
-    if why is None:  # the trained budget, not the last episode's end
-        try:
-            step = int(json.loads((folder / "final.json").read_text())["step"])
-        except (OSError, ValueError, KeyError, TypeError):
-            pass
-    if why is None and pid is None:
+    found = committed_differences(folder, want)
+    # the budget differs harmlessly when the sweep trains (its resume trains on to --steps), not when it only
+    # evaluates what is there (then the folder holds another run than the grid's, as plan() judges it)
+    other = {k: v for k, v in found[0].items() if not (grid.train and k == "total_steps")} if found is not None else {}
+    if other:
+        return RunStatus(run.name, "trained otherwise", folder, step, grid.steps, rate, pid, note="; ".join(
+            x for x in ("its recipe is not the grid's: " + ", ".join(f"{k}: {a} -> {b}" for k, (a, b) in other.items())
+                        + (" (the sweep's resume refuses it)" if grid.train else " (the sweep skips it)"), note) if x))
+    final = _manifest(folder / "final.json").get("step") if (folder / "final.pt").is_file() else None
+    if grid.train:  # the sweep resumes it with --steps grid.steps: finished once final.pt holds that many
+        budget = grid.steps
+        finished = final is not None and int(final) >= budget
+    else:  # it trains nothing: a run folder counts when finished by its own budget
+        budget = _manifest(folder / "config.json").get("total_steps")
+        finished = unfinished(folder) is None
+    if finished:
+        step = int(final) if final is not None else step
         state = "finished"
+    elif pid is not None:
+        state = "training"
     else:
-        state = "training" if pid is not None else "stopped"
-    return RunStatus(run.name, state, folder, step, _budget(folder), rate, pid,
-                     evaluated=evaluated and state == "finished")
+        state = "stopped" if grid.train else "skipped"
+        step = _latest_step(folder) if final is None else int(final)
+    done = finished and evaluation_done(folder / "voi", sources, folder / "best.pt", grid)
+    return RunStatus(run.name, state, folder, step, None if budget is None else int(budget), rate, pid,
+                     evaluated=done, note=note)
 
 
 def grid_status(grid: Grid, runs: Path, checkpoints: Path, train_config: Callable[[list[str]], Any]) -> list[RunStatus]:
@@ -118,8 +190,8 @@ def _rel(path: Path | None) -> str:
 
 
 def status_table(rows: list[RunStatus]) -> str:
-    """A Markdown table of `rows`, then a line of totals: runs finished, the time left of the unfinished
-    ones (at each one's recent rate; a run not started counts at the mean rate of the others)."""
+    """A Markdown table of `rows`, then a line of totals: runs trained and evaluated, and the training time
+    the sweep still has to do (at each run's recent rate; one without a rate yet at the mean of the others)."""
     from ..analysis.markdown import markdown_table
 
     cells = []
@@ -128,17 +200,18 @@ def status_table(rows: list[RunStatus]) -> str:
         rate = "-" if r.rate is None else f"{r.rate:.1f}"
         left = "-" if r.hours_left is None else f"{r.hours_left:.1f} h"
         state = r.state + (f" (pid {r.pid})" if r.pid else "")
-        cells.append([r.name, state, progress, rate, left, "yes" if r.evaluated else "no", _rel(r.folder)
-                      + (f"; {r.note}" if r.note else "")])
+        where = _rel(r.folder) + (f"; {r.note}" if r.note else "")
+        cells.append([r.name, state, progress, rate, left, "yes" if r.evaluated else "no", where])
     table = markdown_table(["run", "state", "decisions", "decisions/s", "left", "evaluated", "from"], cells)
     done = sum(r.state in ("finished", "committed") for r in rows)
-    rates = [r.rate for r in rows if r.rate]
-    left = sum(r.hours_left or 0.0 for r in rows)
-    unstarted = [r for r in rows if r.state == "not started"]
     line = f"{done} of {len(rows)} runs trained, {sum(r.evaluated for r in rows)} evaluated"
-    if rates:
+    rates = [r.rate for r in rows if r.rate]
+    pending = [r for r in rows if r.pending]
+    if pending and rates:
         mean = sum(rates) / len(rates)
-        left += sum((r.budget or 0) / mean / 3600.0 for r in unstarted)
-        line += (f"; about {left:.1f} h of training left at the runs' recent rates (one run at a time; "
-                 f"{len(unstarted)} not started counted at {mean:.1f} decisions/s)")
+        guessed = [r for r in pending if not r.rate]
+        left = sum(r.hours_left or 0.0 for r in pending) + sum(
+            max((r.budget or 0) - (r.step or 0), 0) / mean / 3600.0 for r in guessed)
+        line += (f"; about {left:.1f} h of training left, summed over the {len(pending)} runs still to train "
+                 f"(one at a time; {len(guessed)} without a rate of their own counted at {mean:.1f} decisions/s)")
     return table + "\n\n" + line

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from .grid import Grid, Run, committed_differences, run_sources, svo_tag
+from .grid import Grid, Run, committed_differences, missing_networks, run_sources, svo_tag
 from .keep import unfinished
 from ..pool import Outcome, Pool, Task, TaskStopped
 
@@ -139,6 +139,12 @@ def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers:
             skipped.append(run.name)
             continue
         sources = run_sources(run)
+        absent = missing_networks(sources)
+        if absent:  # the other sources are still evaluated; the missing network's row waits for it
+            sources = [s for s in sources if s not in absent]
+            notes.append((run.group, f"{run.name}: {', '.join(absent)} not evaluated: no such network file (train it "
+                                     "with `make recog-<scenario>` and keep it there with `sumo-svo keep`)"))
+            _say(f"{run.name}: not evaluating {', '.join(absent)} (no such network file)")
         voi = folder / "voi"
         # --svo only when the grid names one: under the default (random) a method whose own SVO distribution is
         # part of it (copo-fixed) is evaluated under that distribution (cli._default_svo), the others on random.

@@ -59,6 +59,9 @@ class RecognitionSource:
                 raise ConfigError(f"{self.path} changed since this evaluation began (a training writing it?): "
                                   "evaluate a finished or copied network, e.g. `sumo-svo keep` it first")
             self.net, self.manifest = load_recognition(self.path, str(self.device), env.features.static_table())
+            if self.manifest.get("sha256") not in (None, self.fingerprint):  # replaced between the hash and the load
+                raise ConfigError(f"{self.path} changed since this evaluation began (a training writing it?): "
+                                  "evaluate a finished or copied network, e.g. `sumo-svo keep` it first")
             if self.manifest["scenario"] != env.scenario.name:
                 raise ConfigError(f"{self.path} was trained on scenario {self.manifest['scenario']!r}, "
                                   f"not {env.scenario.name!r}")
