@@ -45,7 +45,8 @@ class Kept:
     unchanged: list[Path] = field(default_factory=list)
 
 
-def _manifest(path: Path) -> dict:
+def read_json(path: Path) -> dict:
+    """A JSON file (a checkpoint's manifest, a run's config) as a dict; {} when it is missing or unreadable."""
     try:
         return json.loads(path.read_text())
     except (OSError, ValueError):
@@ -56,8 +57,8 @@ def unfinished(folder: Path) -> str | None:
     """Why the run in `folder` is not finished, or None when it is."""
     from ..recognition.load import RECOG_KIND
 
-    if _manifest(folder / "best.json").get("kind") == RECOG_KIND:  # its train.csv: a row per validation
-        config = _manifest(folder / "config.json")
+    if read_json(folder / "best.json").get("kind") == RECOG_KIND:  # its train.csv: a row per validation
+        config = read_json(folder / "config.json")
         budget, patience = int(config.get("updates", 0)), int(config.get("patience", 0))
         if not (folder / "train.csv").is_file():
             return "a recognition run with no train.csv"
@@ -74,7 +75,7 @@ def unfinished(folder: Path) -> str | None:
         return f"a recognition run at {done} of its {budget} updates, not stopped early"
     if not (folder / "final.pt").is_file():
         return "a decision run without final.pt"
-    budget, step = _manifest(folder / "config.json").get("total_steps"), _manifest(folder / "final.json").get("step")
+    budget, step = read_json(folder / "config.json").get("total_steps"), read_json(folder / "final.json").get("step")
     if budget is not None and step is not None and int(step) < int(budget):  # resumed with a larger budget since
         return f"a decision run whose final.pt is at {step} of its {budget} decisions"
     return None

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from .grid import Grid, Run, committed_differences, missing_networks, run_sources
-from .keep import unfinished
+from .keep import read_json, unfinished
 from ..metrics import read_rows
 from ..runs import lock_holder
 
@@ -81,19 +81,12 @@ def training_progress(folder: Path) -> tuple[int | None, float | None]:
     return steps[-1], (done / wall if wall > 0 and done > 0 else None)
 
 
-def _manifest(path: Path) -> dict:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return {}
-
-
 def _latest_step(folder: Path) -> int | None:
     """The decision count of the checkpoint a resume continues from."""
     from ..checkpoint import latest
 
     path = latest(folder)
-    step = _manifest(path.with_suffix(".json")).get("step") if path is not None else None
+    step = read_json(path.with_suffix(".json")).get("step") if path is not None else None
     return int(step) if step is not None else None
 
 
@@ -106,7 +99,7 @@ def evaluation_done(voi: Path, sources: list[str], checkpoint: Path, grid: Grid)
     from ..voi import slug
     from .grid import NETWORK_SOURCES
 
-    sha = _manifest(checkpoint.with_suffix(".json")).get("sha256")
+    sha = read_json(checkpoint.with_suffix(".json")).get("sha256")
     seeds = list(range(grid.eval_seed, grid.eval_seed + grid.episodes))
     for spec in sources:
         csv = voi / f"eval-{slug(spec)}.csv"
@@ -156,12 +149,12 @@ def run_status(run: Run, runs: Path, checkpoints: Path, train_config: Callable[[
         return RunStatus(run.name, "trained otherwise", folder, step, grid.steps, rate, pid, note="; ".join(
             x for x in ("its recipe is not the grid's: " + ", ".join(f"{k}: {a} -> {b}" for k, (a, b) in other.items())
                         + (" (the sweep's resume refuses it)" if grid.train else " (the sweep skips it)"), note) if x))
-    final = _manifest(folder / "final.json").get("step") if (folder / "final.pt").is_file() else None
+    final = read_json(folder / "final.json").get("step") if (folder / "final.pt").is_file() else None
     if grid.train:  # the sweep resumes it with --steps grid.steps: finished once final.pt holds that many
         budget = grid.steps
         finished = final is not None and int(final) >= budget
     else:  # it trains nothing: a run folder counts when finished by its own budget
-        budget = _manifest(folder / "config.json").get("total_steps")
+        budget = read_json(folder / "config.json").get("total_steps")
         finished = unfinished(folder) is None
     if finished:
         step = int(final) if final is not None else step
