@@ -19,7 +19,6 @@ For each run of the grid, in the sweep's own order and by its own rules (sweep.p
 """
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
