@@ -1,6 +1,13 @@
 """Intervals for the results tables: paired bootstrap over episodes, and a two-level bootstrap over
 training seeds and their episodes (as rliable's stratified bootstrap does), percentile intervals.
 
+Two methods' difference over training seeds comes in two forms. Runs of two methods with the same seed
+index are separate trainings (the index shares at most the first training episodes' spawns), so
+`seeds_difference` resamples each method's seeds independently and only the evaluation episodes, which
+every run plays, as pairs. `paired_seeds_difference` pairs seed s with seed s: right only when both sides
+are the same trained network evaluated twice (under two neighbour-SVO sources, say), where the seed's own
+luck cancels.
+
 All functions take an explicit seed and are deterministic.
 """
 from __future__ import annotations
@@ -62,10 +69,36 @@ def seeds_bootstrap(groups: list[np.ndarray], resamples: int = 10_000, seed: int
     return float(np.mean([g.mean() for g in groups])), float(lo), float(hi)
 
 
+def seeds_difference(a: list[np.ndarray], b: list[np.ndarray], resamples: int = 10_000, seed: int = 0,
+                     level: float = 0.95) -> tuple[float, float, float]:
+    """(mean over a's seeds - mean over b's seeds, low, high) for two methods trained separately: a[s] and
+    b[t] hold the per-episode values of one training seed each, every run on the same evaluation episodes
+    in the same order. Each resample draws a's seeds and b's seeds with replacement, independently (their
+    counts may differ), and one resample of the episodes with replacement that every drawn run uses (the
+    episodes stay paired across runs and methods: a crossed seeds x episodes bootstrap)."""
+    A = np.stack([np.asarray(x, dtype=float) for x in a]) if len(a) else np.empty((0, 0))
+    B = np.stack([np.asarray(x, dtype=float) for x in b]) if len(b) else np.empty((0, 0))
+    if A.size == 0 or B.size == 0:
+        return float("nan"), float("nan"), float("nan")
+    if A.shape[1] != B.shape[1]:
+        raise ValueError(f"{A.shape[1]} episodes against {B.shape[1]}: evaluate every run on the same episodes")
+    rng = np.random.default_rng(seed)
+    n = A.shape[1]
+    stats = np.empty(resamples)
+    for r in range(resamples):
+        ep = rng.integers(0, n, n)
+        sa, sb = rng.integers(0, len(A), len(A)), rng.integers(0, len(B), len(B))
+        stats[r] = A[np.ix_(sa, ep)].mean() - B[np.ix_(sb, ep)].mean()
+    lo, hi = np.quantile(stats, [(1 - level) / 2, (1 + level) / 2])
+    return float(A.mean(axis=1).mean() - B.mean(axis=1).mean()), float(lo), float(hi)
+
+
 def paired_seeds_difference(a: list[np.ndarray], b: list[np.ndarray], resamples: int = 10_000, seed: int = 0,
                             level: float = 0.95) -> tuple[float, float, float]:
-    """Difference of two methods over training seeds, each seed's episodes paired with the same
-    evaluation episodes of the other method's seed of the same index: seeds_bootstrap of a[s] - b[s]."""
+    """Difference over training seeds where a[s] and b[s] are the same trained run evaluated twice (another
+    neighbour-SVO source), each seed's episodes paired with the same episodes of the other side's seed of
+    the same index: seeds_bootstrap of a[s] - b[s]. For two methods' separate trainings use
+    seeds_difference."""
     if len(a) != len(b):
         raise ValueError(f"{len(a)} seeds against {len(b)}: pair the same number of training seeds")
     return seeds_bootstrap([np.asarray(x, float) - np.asarray(y, float) for x, y in zip(a, b)], resamples, seed, level)

@@ -115,12 +115,27 @@ def test_seeds_table_gives_each_seed_and_an_interval_over_seeds(tmp_path):
     mean_a = next(line for line in lines if line.startswith("| **a**"))
     lo, hi = (float(x) for x in re.search(r"81\.0 \[([\d.]+), ([\d.]+)\]", mean_a).groups())
     assert 80.0 <= lo < 81.0 < hi <= 82.0  # the seeds' spread (80, 81, 82) sets the interval
-    assert "+20.0 [+20.0, +20.0]" in mean_a  # a - b = 20 in every pairing
+    # a and b are separate trainings: their seeds are resampled on their own, so a - b spans 18..22
+    # (a's worst seed against b's best and back), not the 20 of pairing seed s with seed s
+    lo, hi = (float(x) for x in re.search(r"\+20\.0 \[\+([\d.]+), \+([\d.]+)\]", mean_a).groups())
+    assert 18.0 <= lo < 20.0 < hi <= 22.0
     assert seeds.seeds_table({"a": paths["a"], "b": paths["b"]}, ["success"], "b", 500) == text  # dict form, same table
     with pytest.raises(ConfigError, match="not one of the groups"):
         seeds.seeds_table([f"a={paths['a'][0]}"], ["success"], reference="c")
-    with pytest.raises(ConfigError, match="same training seeds"):
-        seeds.seeds_table({"a": paths["a"][:2], "b": paths["b"][1:]}, ["success"], "b", 50)
+    # separate trainings need not list the same seeds; the same runs (one policy under two sources) must
+    assert "+19.0 [" in seeds.seeds_table({"a": paths["a"][:2], "b": paths["b"][1:]}, ["success"], "b", 50)  # 80.5 - 61.5
+    same = {}
+    for source, shift in (("true", 0.0), ("noise", -1.0)):  # each seed's one checkpoint, evaluated twice
+        for s in range(3):
+            df = pd.DataFrame({"seed": range(4), "success": [80.0 + 5 * s + shift] * 4})
+            path = tmp_path / f"c-s{s}" / f"eval-{source}.csv"
+            path.parent.mkdir(exist_ok=True)
+            path.write_text('# {"checkpoint_sha256": "%s"}\n' % (str(s) * 64) + df.to_csv(index=False))
+            same.setdefault(source, []).append(str(path))
+    paired = seeds.seeds_table(same, ["success"], "noise", 500)
+    assert "+1.0 [+1.0, +1.0]" in paired  # the seeds' spread (80, 85, 90) cancels seed by seed
+    assert "+1.0 [+1.0, +1.0]" not in seeds.seeds_table({"true": same["true"], "noise": list(reversed(same["noise"]))},
+                                                        ["success"], "noise", 500)  # other runs at each position
     loose = tmp_path / "loose.csv"  # no seed in its path or metadata: its position in the group names it
     pd.DataFrame({"seed": range(4), "success": [1.0] * 4}).to_csv(loose, index=False)
     assert "| a (seed #1) | 1 | 4 | 1.0 |" in seeds.seeds_table([f"a={paths['a'][0]},{loose}"], ["success"]).splitlines()

@@ -155,6 +155,25 @@ def test_seed_bootstrap_widens_with_seed_spread_and_ratio_is_exact():
     assert r == pytest.approx(0.5) and lo == pytest.approx(0.5) and hi == pytest.approx(0.5)
 
 
+def test_two_methods_seeds_are_resampled_apart_and_only_the_same_runs_pair_by_seed():
+    from sumo_svo.stats import paired_seeds_difference, seeds_difference
+
+    rng = np.random.default_rng(3)
+    episode = rng.normal(0, 10, 200)  # what each evaluation episode does to every run (paired)
+    luck = (-8.0, 0.0, 8.0)  # each training seed's own luck, not shared by another method's seed s
+    a = [60 + episode + u + rng.normal(0, 1, 200) for u in luck]
+    b = [55 + episode + u + rng.normal(0, 1, 200) for u in reversed(luck)]
+    m, lo, hi = seeds_difference(a, b, resamples=4000)
+    assert m == pytest.approx(np.mean(a) - np.mean(b)) and lo < 0 < 5 < hi  # the seeds' luck swamps the +5
+    # one trained run evaluated twice: its luck cancels seed by seed, and the pairing is right
+    twice = [x - 1.0 + rng.normal(0, 0.1, 200) for x in a]
+    _, tlo, thi = paired_seeds_difference(a, twice, resamples=4000)
+    assert 0.9 < tlo < 1.0 < thi < 1.1
+    assert not np.isnan(seeds_difference(a[:2], b, resamples=100)[0])  # the two sides may hold other seed counts
+    with pytest.raises(ValueError, match="same episodes"):
+        seeds_difference(a, [x[:-1] for x in b], resamples=10)
+
+
 def test_yield_counts_pairs_agents_of_other_routes_within_the_window():
     agents = pd.DataFrame({
         "episode": [0, 0, 0, 0, 1, 1],

@@ -1,7 +1,9 @@
 """Over training seeds: each seed's row, the mean over seeds with a 95 % interval from the two-level
 bootstrap of sumo_svo.stats (seeds, then episodes within each seed, as rliable does), and with a
-reference, each group's paired difference from it (by seed index and evaluation episode). Also the
-tables the experiment runner writes for a folder of runs."""
+reference, each group's difference from it: paired by evaluation episode always, and by seed only where
+both groups hold the same trained runs (by checkpoint SHA-256, seed by seed: one policy under two
+neighbour-SVO sources); two methods' separate trainings have their seeds resampled independently
+(stats.seeds_difference). Also the tables the experiment runner writes for a folder of runs."""
 from __future__ import annotations
 
 import re
@@ -12,7 +14,7 @@ import pandas as pd
 
 from ..config import ConfigError
 from ..metrics import read_metadata
-from ..stats import paired_seeds_difference, seeds_bootstrap
+from ..stats import paired_seeds_difference, seeds_bootstrap, seeds_difference
 from .markdown import interval_cell, markdown_table
 from .tables import read_csv
 
@@ -46,7 +48,8 @@ def parse_group(text: str) -> tuple[str, list[str]]:
 def seeds_table(groups: list[str] | dict[str, list[str]], metrics: list[str], reference: str | None = None,
                 resamples: int = 10_000) -> str:
     """Per-seed rows and the over-seeds mean [95 % interval] of each group; with `reference` (a group's
-    label), each other group's difference from it, paired by seed position and evaluation episode.
+    label), each other group's difference from it, paired by evaluation episode, and by seed position only
+    where both groups are the same checkpoints (see the module's docstring).
     `groups`: 'LABEL=csv,csv,...' strings (the CLI's --group) or {label: [csv, ...]}."""
     if not isinstance(groups, dict):
         groups = dict(parse_group(g) for g in groups)
@@ -64,23 +67,44 @@ def seeds_table(groups: list[str] | dict[str, list[str]], metrics: list[str], re
             rows.append([f"{label} (seed {names[label][k]})", 1, len(df), *[f"{df[m].mean():.1f}" for m in metrics], *blank])
         cells = [interval_cell(seeds_bootstrap([df[m].to_numpy() for df in dfs], resamples)) for m in metrics]
         if reference:
-            cells += blank if label == reference else _differences(label, dfs, reference, frames[reference], names, metrics, resamples)
+            cells += blank if label == reference else _differences(
+                label, dfs, reference, frames[reference], names, metrics, resamples,
+                same_checkpoints(groups[label], groups[reference]))
         rows.append([f"**{label}** (mean over seeds)", len(dfs), int(np.sum([len(f) for f in dfs])), *cells])
     return markdown_table(head, rows)
 
 
 def _differences(label: str, dfs: list[pd.DataFrame], reference: str, ref: list[pd.DataFrame],
-                 names: dict[str, list[str]], metrics: list[str], resamples: int) -> list[str]:
-    """The paired-difference cells of one group against the reference; pairs go by position, so the
-    training seeds and the evaluation episodes must line up."""
-    if names[label] != names[reference]:
+                 names: dict[str, list[str]], metrics: list[str], resamples: int, same_runs: bool) -> list[str]:
+    """The difference cells of one group against the reference. Every run must have played the same
+    evaluation episodes. `same_runs` (both groups are the same checkpoints, seed by seed): pairs go by seed
+    position too, so the seeds must line up; otherwise each side's seeds are resampled on their own."""
+    if same_runs and names[label] != names[reference]:
         raise ConfigError(f"{label} vs {reference}: seeds {names[label]} against {names[reference]}; "
                           "list the same training seeds in the same order (pairs go by position)")
-    for df, rf in zip(dfs, ref):
-        if list(df["seed"]) != list(rf["seed"]):
+    episodes = list(ref[0]["seed"])
+    for df in [*dfs, *ref]:
+        if list(df["seed"]) != episodes:
             raise ConfigError(f"{label} vs {reference}: evaluated on other episode seeds; pair the same seeds")
-    return [interval_cell(paired_seeds_difference([df[m].to_numpy() for df in dfs], [rf[m].to_numpy() for rf in ref],
-                                                  resamples), signed=True) for m in metrics]
+    diff = paired_seeds_difference if same_runs else seeds_difference
+    return [interval_cell(diff([df[m].to_numpy() for df in dfs], [rf[m].to_numpy() for rf in ref], resamples),
+                          signed=True) for m in metrics]
+
+
+def same_checkpoints(a: list[str], b: list[str]) -> bool:
+    """Whether two groups' CSVs evaluate the same trained runs, seed by seed (the checkpoint SHA-256 their
+    metadata records; a CSV that records none is taken for a run of its own)."""
+    def shas(paths: list[str]) -> list[str | None]:
+        out = []
+        for p in paths:
+            try:
+                out.append(read_metadata(p).get("checkpoint_sha256"))
+            except (OSError, ValueError, AttributeError):
+                out.append(None)
+        return out
+
+    sa, sb = shas(a), shas(b)
+    return len(a) == len(b) and all(x is not None and x == y for x, y in zip(sa, sb))
 
 
 def run_name(scenario: str, method: str, seed: int, tag: str = "") -> str:
