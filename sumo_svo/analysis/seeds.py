@@ -86,7 +86,8 @@ def _differences(label: str, dfs: list[pd.DataFrame], reference: str, ref: list[
     for df in [*dfs, *ref]:
         if list(df["seed"]) != episodes:
             raise ConfigError(f"{label} vs {reference}: evaluated on other episode seeds; pair the same seeds")
-    diff = paired_seeds_difference if same_runs else seeds_difference
+    # one seed a side: both forms are the paired bootstrap over episodes (the seed form keeps its exact draws)
+    diff = paired_seeds_difference if same_runs or (len(dfs) == 1 and len(ref) == 1) else seeds_difference
     return [interval_cell(diff([df[m].to_numpy() for df in dfs], [rf[m].to_numpy() for rf in ref], resamples),
                           signed=True) for m in metrics]
 
