@@ -5,8 +5,9 @@ these command lines).
 Usage: python scripts/results_table.py docs/results/rollout-*.csv [--metrics success crash arrived speed]
        python scripts/results_table.py --group truesvo=a-s0.csv,a-s1.csv,a-s2.csv --group macad=b-s0.csv,b-s1.csv,b-s2.csv
            [--reference macad]   (over training seeds: each seed's row, then the mean with a 95 % interval from a
-           two-level bootstrap over seeds and their episodes, as rliable does; with --reference, each group's
-           difference from it, paired by seed index and evaluation episode)
+           two-level bootstrap over seeds and their episodes; with --reference, each group's difference from it,
+           paired by evaluation episode, by seed only where both groups are the same checkpoints, with the t
+           interval on the seed means beside it)
        python scripts/results_table.py --by-step runs/<run>/eval.csv ...   (the in-training evaluations, per step)
        python scripts/results_table.py --by-step --peak-vs-end runs/<run>/eval.csv ...   (late degradation: the
            evaluation best.pt holds against the last one, one row per run)

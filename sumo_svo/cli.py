@@ -525,10 +525,11 @@ def add_analysis_parsers(sub) -> None:
     p = kind("episodes", "mean +- std over episodes, one row per per-episode CSV", labels=True, metric_list=metrics)
     p.add_argument("csv", nargs="+")
     p = kind("seeds", "over training seeds: each seed's row, the mean with a 95 %% interval (bootstrap over seeds and "
-             "episodes), with --reference the paired differences", metric_list=metrics)
+             "episodes), with --reference each group's difference (episodes paired; seeds paired only for one checkpoint "
+             "under two sources) and its t interval on the seed means", metric_list=metrics)
     p.add_argument("--group", action="append", required=True, metavar="LABEL=CSV,CSV,...",
                    help="one evaluation CSV per training seed; repeat per method")
-    p.add_argument("--reference", help="the group the others are compared with (paired by seed and episode)")
+    p.add_argument("--reference", help="the group the others are compared with (paired by episode; by seed too where both are the same checkpoints)")
     p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples")
     p = kind("runs", "the over-seeds tables of a folder of runs as `make seeds` lays it out "
              "(<scenario>-<method><tag>-s<seed>/eval-<episodes>.csv, voi/eval-{true,noise}.csv)",

@@ -119,6 +119,9 @@ def test_seeds_table_gives_each_seed_and_an_interval_over_seeds(tmp_path):
     # (a's worst seed against b's best and back), not the 20 of pairing seed s with seed s
     lo, hi = (float(x) for x in re.search(r"\+20\.0 \[\+([\d.]+), \+([\d.]+)\]", mean_a).groups())
     assert 18.0 <= lo < 20.0 < hi <= 22.0
+    # beside it the interval from the seed means, Welch's: a's and b's seeds each spread 80..82 and 60..62
+    t_lo, t_hi = (float(x) for x in re.search(r"; t \[\+([\d.]+), \+([\d.]+)\]", mean_a).groups())
+    assert t_lo < lo and t_hi > hi and (t_hi - t_lo) / 2 == pytest.approx(2.7764 * (2 / 3) ** 0.5, abs=0.06)
     assert seeds.seeds_table({"a": paths["a"], "b": paths["b"]}, ["success"], "b", 500) == text  # dict form, same table
     with pytest.raises(ConfigError, match="not one of the groups"):
         seeds.seeds_table([f"a={paths['a'][0]}"], ["success"], reference="c")
@@ -134,8 +137,11 @@ def test_seeds_table_gives_each_seed_and_an_interval_over_seeds(tmp_path):
             same.setdefault(source, []).append(str(path))
     paired = seeds.seeds_table(same, ["success"], "noise", 500)
     assert "+1.0 [+1.0, +1.0]" in paired  # the seeds' spread (80, 85, 90) cancels seed by seed
-    assert "+1.0 [+1.0, +1.0]" not in seeds.seeds_table({"true": same["true"], "noise": list(reversed(same["noise"]))},
-                                                        ["success"], "noise", 500)  # other runs at each position
+    assert "+1.0 [+1.0, +1.0]; t [+1.0, +1.0]" in paired  # the interval from the per-seed means agrees
+    with pytest.raises(ConfigError, match="share 3 trained run"):  # the same runs listed in another order
+        seeds.seeds_table({"true": same["true"], "noise": list(reversed(same["noise"]))}, ["success"], "noise", 50)
+    with pytest.raises(ConfigError, match="share 1 trained run"):  # partly the same runs (seed 1)
+        seeds.seeds_table({"true": same["true"][:2], "noise": same["noise"][1:]}, ["success"], "noise", 50)
     loose = tmp_path / "loose.csv"  # no seed in its path or metadata: its position in the group names it
     pd.DataFrame({"seed": range(4), "success": [1.0] * 4}).to_csv(loose, index=False)
     assert "| a (seed #1) | 1 | 4 | 1.0 |" in seeds.seeds_table([f"a={paths['a'][0]},{loose}"], ["success"]).splitlines()

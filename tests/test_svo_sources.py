@@ -156,22 +156,43 @@ def test_seed_bootstrap_widens_with_seed_spread_and_ratio_is_exact():
 
 
 def test_two_methods_seeds_are_resampled_apart_and_only_the_same_runs_pair_by_seed():
-    from sumo_svo.stats import paired_seeds_difference, seeds_difference
+    from sumo_svo.stats import paired_seeds_difference, seed_t_interval, seeds_difference, t_quantile
 
     rng = np.random.default_rng(3)
     episode = rng.normal(0, 10, 200)  # what each evaluation episode does to every run (paired)
-    luck = (-8.0, 0.0, 8.0)  # each training seed's own luck, not shared by another method's seed s
+    luck = (-8.0, 0.0, 8.0)  # each training seed's own luck; a separate training's seed s does not share it
     a = [60 + episode + u + rng.normal(0, 1, 200) for u in luck]
-    b = [55 + episode + u + rng.normal(0, 1, 200) for u in reversed(luck)]
+    b = [55 + episode + u + rng.normal(0, 1, 200) for u in luck]  # the same lucks at the same positions
     m, lo, hi = seeds_difference(a, b, resamples=4000)
     assert m == pytest.approx(np.mean(a) - np.mean(b)) and lo < 0 < 5 < hi  # the seeds' luck swamps the +5
+    _, plo, phi = paired_seeds_difference(a, b, resamples=4000)
+    assert 4.5 < plo < 5 < phi < 5.5  # pairing by position would cancel luck that the trainings do not share
+    # no seed luck, a large episode effect shared by every run: the shared episode draw cancels it
+    flat_a = [60 + episode + rng.normal(0, 1, 200) for _ in range(3)]
+    flat_b = [55 + episode + rng.normal(0, 1, 200) for _ in range(3)]
+    _, flo, fhi = seeds_difference(flat_a, flat_b, resamples=4000)
+    assert 4.6 < flo < 5 < fhi < 5.4  # (drawing episodes apart per method would give about 5 +- 2)
+    m2, _, _ = seeds_difference(a[:2], b, resamples=100)  # the sides may hold other seed counts
+    assert m2 == pytest.approx(np.mean([x.mean() for x in a[:2]]) - np.mean([x.mean() for x in b]))
+    with pytest.raises(ValueError, match="same episodes"):
+        seeds_difference(a, [x[:-1] for x in b], resamples=10)
     # one trained run evaluated twice: its luck cancels seed by seed, and the pairing is right
     twice = [x - 1.0 + rng.normal(0, 0.1, 200) for x in a]
     _, tlo, thi = paired_seeds_difference(a, twice, resamples=4000)
     assert 0.9 < tlo < 1.0 < thi < 1.1
-    assert not np.isnan(seeds_difference(a[:2], b, resamples=100)[0])  # the two sides may hold other seed counts
-    with pytest.raises(ValueError, match="same episodes"):
-        seeds_difference(a, [x[:-1] for x in b], resamples=10)
+
+    # The interval from the seed means, exactly: Student's t quantiles, Welch's and the paired interval.
+    for df, q in ((1, 12.7062), (2, 4.3027), (4, 2.7764), (30, 2.0423)):
+        assert t_quantile(0.975, df) == pytest.approx(q, abs=1e-3)
+    ma, mb = np.array([x.mean() for x in a]), np.array([x.mean() for x in b])
+    d, wlo, whi = seed_t_interval(a, b, paired=False)
+    se = (ma.var(ddof=1) / 3 + mb.var(ddof=1) / 3) ** 0.5  # equal spreads and counts: 4 degrees of freedom
+    assert d == pytest.approx(ma.mean() - mb.mean()) and whi - d == pytest.approx(t_quantile(0.975, 4) * se, rel=1e-3)
+    assert wlo < lo and whi > hi  # wider than the bootstrap over 3 seeds
+    d, plo, phi = seed_t_interval(a, twice, paired=True)
+    diffs = ma - np.array([x.mean() for x in twice])
+    assert phi - d == pytest.approx(t_quantile(0.975, 2) * diffs.std(ddof=1) / 3 ** 0.5, rel=1e-3)
+    assert seed_t_interval(a[:1], b, paired=False) is None and seed_t_interval(a[:1], twice[:1], paired=True) is None
 
 
 def test_yield_counts_pairs_agents_of_other_routes_within_the_window():

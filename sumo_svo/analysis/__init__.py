@@ -5,7 +5,8 @@ train.csv files beside them) alone: nothing here starts SUMO, loads a network or
 - tables.py       episode tables (mean +- std), in-training evaluations by step, best.pt against the last
                   evaluation, per-SVO-bin tables of per-agent CSVs
 - seeds.py        over training seeds: each seed's row and a two-level bootstrap interval (sumo_svo.stats),
-                  paired differences from a reference; the runner's tables over a folder of runs
+                  differences from a reference (episodes paired; seeds resampled apart between methods) with
+                  the t interval on the seed means; the runner's tables over a folder of runs
 - voi.py          the value-of-information summary, one line per `sumo-svo voi` report
 - recognition.py  recognition runs (manifests and train.csv) and the error curves against agents and time
 - training.py     training curves from run folders

@@ -1,9 +1,11 @@
 """Over training seeds: each seed's row, the mean over seeds with a 95 % interval from the two-level
-bootstrap of sumo_svo.stats (seeds, then episodes within each seed, as rliable does), and with a
-reference, each group's difference from it: paired by evaluation episode always, and by seed only where
-both groups hold the same trained runs (by checkpoint SHA-256, seed by seed: one policy under two
-neighbour-SVO sources); two methods' separate trainings have their seeds resampled independently
-(stats.seeds_difference). Also the tables the experiment runner writes for a folder of runs."""
+bootstrap of sumo_svo.stats (seeds, then episodes within each seed), and with a reference, each group's
+difference from it: paired by evaluation episode always, and by seed only where both groups hold the same
+trained runs (by checkpoint SHA-256, seed by seed: one policy under two neighbour-SVO sources); two
+methods' separate trainings have their seeds resampled independently (stats.seeds_difference). Each
+difference also carries `t [lo, hi]`, the interval from the per-seed means (stats.seed_t_interval), since
+a bootstrap over 2-3 seeds is too narrow. Also the tables the experiment runner writes for a folder of
+runs."""
 from __future__ import annotations
 
 import re
@@ -14,7 +16,7 @@ import pandas as pd
 
 from ..config import ConfigError
 from ..metrics import read_metadata
-from ..stats import paired_seeds_difference, seeds_bootstrap, seeds_difference
+from ..stats import paired_seeds_difference, seed_t_interval, seeds_bootstrap, seeds_difference
 from .markdown import interval_cell, markdown_table
 from .tables import read_csv
 
@@ -69,16 +71,18 @@ def seeds_table(groups: list[str] | dict[str, list[str]], metrics: list[str], re
         if reference:
             cells += blank if label == reference else _differences(
                 label, dfs, reference, frames[reference], names, metrics, resamples,
-                same_checkpoints(groups[label], groups[reference]))
+                same_checkpoints(label, groups[label], reference, groups[reference]))
         rows.append([f"**{label}** (mean over seeds)", len(dfs), int(np.sum([len(f) for f in dfs])), *cells])
     return markdown_table(head, rows)
 
 
 def _differences(label: str, dfs: list[pd.DataFrame], reference: str, ref: list[pd.DataFrame],
                  names: dict[str, list[str]], metrics: list[str], resamples: int, same_runs: bool) -> list[str]:
-    """The difference cells of one group against the reference. Every run must have played the same
-    evaluation episodes. `same_runs` (both groups are the same checkpoints, seed by seed): pairs go by seed
-    position too, so the seeds must line up; otherwise each side's seeds are resampled on their own."""
+    """The difference cells of one group against the reference: the bootstrap interval, then `t [lo, hi]`,
+    the interval from the per-seed means (stats.seed_t_interval; "t n/a" with one seed a side). Every run
+    must have played the same evaluation episodes. `same_runs` (both groups are the same checkpoints, seed
+    by seed): pairs go by seed position too, so the seeds must line up; otherwise each side's seeds are
+    resampled on their own."""
     if same_runs and names[label] != names[reference]:
         raise ConfigError(f"{label} vs {reference}: seeds {names[label]} against {names[reference]}; "
                           "list the same training seeds in the same order (pairs go by position)")
@@ -88,24 +92,39 @@ def _differences(label: str, dfs: list[pd.DataFrame], reference: str, ref: list[
             raise ConfigError(f"{label} vs {reference}: evaluated on other episode seeds; pair the same seeds")
     # one seed a side: both forms are the paired bootstrap over episodes (the seed form keeps its exact draws)
     diff = paired_seeds_difference if same_runs or (len(dfs) == 1 and len(ref) == 1) else seeds_difference
-    return [interval_cell(diff([df[m].to_numpy() for df in dfs], [rf[m].to_numpy() for rf in ref], resamples),
-                          signed=True) for m in metrics]
+    cells = []
+    for m in metrics:
+        a, b = [df[m].to_numpy() for df in dfs], [rf[m].to_numpy() for rf in ref]
+        t = seed_t_interval(a, b, paired=same_runs)
+        cells.append(interval_cell(diff(a, b, resamples), signed=True)
+                     + ("; t n/a" if t is None else "; t " + interval_cell(t, signed=True).split(" ", 1)[1]))
+    return cells
 
 
-def same_checkpoints(a: list[str], b: list[str]) -> bool:
-    """Whether two groups' CSVs evaluate the same trained runs, seed by seed (the checkpoint SHA-256 their
-    metadata records; a CSV that records none is taken for a run of its own)."""
-    def shas(paths: list[str]) -> list[str | None]:
-        out = []
-        for p in paths:
-            try:
-                out.append(read_metadata(p).get("checkpoint_sha256"))
-            except (OSError, ValueError, AttributeError):
-                out.append(None)
-        return out
+def _identity(path: str) -> str | None:
+    """What names the trained run an evaluation CSV evaluated: its checkpoint's SHA-256, else its path."""
+    try:
+        meta = read_metadata(path)
+    except (OSError, ValueError):
+        return None
+    if not isinstance(meta, dict):
+        return None
+    return meta.get("checkpoint_sha256") or (f"path:{meta['checkpoint']}" if meta.get("checkpoint") else None)
 
-    sa, sb = shas(a), shas(b)
-    return len(a) == len(b) and all(x is not None and x == y for x, y in zip(sa, sb))
+
+def same_checkpoints(label: str, a: list[str], reference: str, b: list[str]) -> bool:
+    """Whether two groups' CSVs evaluate the same trained runs, seed by seed (one policy under two
+    neighbour-SVO sources): then they pair by seed. Groups that share some runs, or the same runs in
+    another order, are a mistake in the listing and refused; groups of separate runs are not paired."""
+    ia, ib = [_identity(p) for p in a], [_identity(p) for p in b]
+    if len(a) == len(b) and all(x is not None and x == y for x, y in zip(ia, ib)):
+        return True
+    shared = {x for x in ia if x is not None} & {y for y in ib if y is not None}
+    if shared:
+        raise ConfigError(f"{label} vs {reference}: the groups share {len(shared)} trained run(s) but not seed by seed "
+                          "in the same order; list one checkpoint's evaluations at the same position in both groups "
+                          "(to pair them by seed), or separate trainings in each (to compare methods)")
+    return False
 
 
 def run_name(scenario: str, method: str, seed: int, tag: str = "") -> str:

@@ -256,7 +256,9 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
         parts = [f"# Table I, {name}: {len(suite.table1.seeds)} training seed(s), {suite.table1.episodes} paired episodes per "
                  f"seed from seed {suite.table1.eval_seed}, {suite.table1.agents} agents, random SVOs (copo-fixed: its own "
                  "training normal, redrawn every decision; the same spawns); mean [95 % interval] "
-                 "over seeds and episodes, paired differences"]
+                 "over seeds and episodes; differences with the episodes paired (the seeds too for one checkpoint under two "
+                 "sources), each with `t [...]`, the interval from the seed means; a difference is shown only where both "
+                 "exclude 0"]
         for reference in ("MACAD", "TrueSVO"):
             if reference in groups:
                 parts.append(f"Against {reference}:\n\n" + seeds_table(groups, metrics, reference, resamples))
