@@ -248,20 +248,24 @@ def test_a_grid_that_trains_nothing_skips_what_is_neither_there_nor_committed(tm
     p = plan(grid.validate(), COMMANDS, tmp_path / "runs", tmp_path / "nothing", 1, 100)
     assert p.tasks == [] and p.skipped == ["bottleneck-ownsvo-sparse-s0", "bottleneck-macad-sparse-s0"]
     # the default recipe is the scenario's default layout: the bottleneck's ownsvo and MACAD there are committed,
-    # CoPO is not
+    # CoPO is not (a checkpoints folder of those two alone, so the test does not depend on what the
+    # repository commits later)
+    import shutil
+
+    ckpts = tmp_path / "checkpoints"
+    for name in ("bottleneck-ownsvo-s0", "bottleneck-macad-s0"):
+        shutil.copytree(ROOT / "checkpoints" / name, ckpts / name)
     grid.recipes, grid.methods = {"default": []}, ["ownsvo", "macad", "copo"]
-    p = plan(grid.validate(), COMMANDS, tmp_path / "runs", ROOT / "checkpoints", 1, 100)
+    p = plan(grid.validate(), COMMANDS, tmp_path / "runs", ckpts, 1, 100)
     assert [t.name for t in p.tasks] == ["bottleneck-ownsvo-s0 evaluation", "bottleneck-macad-s0 evaluation"]
     assert p.skipped == ["bottleneck-copo-s0"]
     assert all("not trained" in note for _, note in p.notes)
     # A run folder of its own is used as it is: finished, it is evaluated (no training task, not even a
     # resume); cut off before its budget, it is listed, not trained further.
-    import shutil
-
     shutil.copytree(ROOT / "checkpoints" / "bottleneck-ownsvo-s0", tmp_path / "runs" / "bottleneck-ownsvo-s0")
     (tmp_path / "runs" / "bottleneck-copo-s0").mkdir(parents=True)
     shutil.copy(ROOT / "checkpoints" / "bottleneck-ownsvo-s0" / "config.json", tmp_path / "runs" / "bottleneck-copo-s0")
-    p = plan(grid.validate(), COMMANDS, tmp_path / "runs", ROOT / "checkpoints", 1, 100)
+    p = plan(grid.validate(), COMMANDS, tmp_path / "runs", ckpts, 1, 100)
     assert [t.name for t in p.tasks] == ["bottleneck-ownsvo-s0 evaluation", "bottleneck-macad-s0 evaluation"]
     assert str(tmp_path / "runs" / "bottleneck-ownsvo-s0" / "best.pt") in p.tasks[0].args[1]
     assert p.skipped == ["bottleneck-copo-s0"]
@@ -269,7 +273,7 @@ def test_a_grid_that_trains_nothing_skips_what_is_neither_there_nor_committed(tm
     # ... and one trained with another recipe (here another budget) is not taken for the grid's run
     config = json.loads((tmp_path / "runs" / "bottleneck-ownsvo-s0" / "config.json").read_text())
     (tmp_path / "runs" / "bottleneck-ownsvo-s0" / "config.json").write_text(json.dumps({**config, "total_steps": 50_000}))
-    p = plan(grid.validate(), COMMANDS, tmp_path / "runs", ROOT / "checkpoints", 1, 100)
+    p = plan(grid.validate(), COMMANDS, tmp_path / "runs", ckpts, 1, 100)
     assert "bottleneck-ownsvo-s0" in p.skipped
     assert any("bottleneck-ownsvo-s0: not evaluated" in n and "trained otherwise" in n for _, n in p.notes)
     with pytest.raises(ConfigError, match=r"\[sources\] copo"):

@@ -49,7 +49,8 @@ def statuses(grid: Grid, runs: Path) -> dict:
 
 def test_the_status_of_every_state_a_run_can_be_in(tmp_path, capsys):
     runs = tmp_path / "runs"
-    grid = Grid(methods=["truesvo", "macad"], scenarios=["bottleneck"], seeds=[0, 1, 2], steps=100_000,
+    # seed 7: never trained nor committed (the test does not depend on which runs the repository holds)
+    grid = Grid(methods=["truesvo", "macad"], scenarios=["bottleneck"], seeds=[0, 1, 7], steps=100_000,
                 episodes=200, eval_seed=100_000).validate()
     finished = runs / "bottleneck-truesvo-s0"  # trained to its budget here, and evaluated by the sweep
     shutil.copytree(COMMITTED / "bottleneck-truesvo-s0", finished)
@@ -64,7 +65,7 @@ def test_the_status_of_every_state_a_run_can_be_in(tmp_path, capsys):
     r = rows["bottleneck-truesvo-s1"]  # a resume continues from `latest`, not from train.csv's last episode
     assert (r.state, r.step, r.budget, r.pid) == ("stopped", 1000, 100_000, None)
     assert r.rate == pytest.approx(15.0) and r.hours_left == pytest.approx((100_000 - 1000) / 15.0 / 3600)
-    assert rows["bottleneck-truesvo-s2"].state == "not started" and rows["bottleneck-truesvo-s2"].folder is None
+    assert rows["bottleneck-truesvo-s7"].state == "not started" and rows["bottleneck-truesvo-s7"].folder is None
     r = rows["bottleneck-macad-s0"]  # committed at this recipe: the sweep evaluates it, trains nothing
     assert (r.state, r.folder, r.evaluated) == ("committed", COMMITTED / "bottleneck-macad-s0", False)
 
@@ -81,7 +82,7 @@ def test_the_status_of_every_state_a_run_can_be_in(tmp_path, capsys):
     assert (r.state, r.step, r.budget, r.evaluated) == ("stopped", 100_000, 200_000, False)
     # A grid that trains nothing skips what is not finished, and counts no time for it.
     nothing = statuses(dataclasses.replace(grid, train=False), runs)
-    assert [nothing[n].state for n in ("bottleneck-truesvo-s0", "bottleneck-truesvo-s1", "bottleneck-truesvo-s2")] == \
+    assert [nothing[n].state for n in ("bottleneck-truesvo-s0", "bottleneck-truesvo-s1", "bottleneck-truesvo-s7")] == \
         ["finished", "skipped", "skipped"]
     assert "still to train" not in status_table(list(nothing.values()))
     # A folder of another budget: taken and trained on when the sweep trains, not taken when it only evaluates.
@@ -109,7 +110,7 @@ def test_the_status_of_every_state_a_run_can_be_in(tmp_path, capsys):
 
     before = sorted((p, p.stat().st_mtime_ns) for p in runs.rglob("*"))
     grid_file = tmp_path / "grid.toml"
-    grid_file.write_text('methods = ["truesvo", "macad"]\nscenarios = ["bottleneck"]\nseeds = [0, 1, 2]\n')
+    grid_file.write_text('methods = ["truesvo", "macad"]\nscenarios = ["bottleneck"]\nseeds = [0, 1, 7]\n')
     assert main(["sweep", "--grid", str(grid_file), "--runs", str(runs), "--checkpoints", str(COMMITTED), "--status"]) == 0
     out = capsys.readouterr().out
     assert f"| bottleneck-truesvo-s1 | training (pid {os.getpid()}) | 1,300 / 100,000 |" in out
@@ -117,15 +118,32 @@ def test_the_status_of_every_state_a_run_can_be_in(tmp_path, capsys):
 
 
 def test_reproduce_dry_run_says_what_the_suite_still_lacks(tmp_path, capsys, monkeypatch):
-    monkeypatch.chdir(ROOT)  # the suite file and its recognition paths are relative to the checkout
+    monkeypatch.chdir(ROOT)  # the suite's checkpoint paths are relative to the checkout
+    # A suite of its own, so the test does not depend on which runs and networks the repository holds: seed 7
+    # is never trained, and the networks named are never made.
+    suite = tmp_path / "suite.toml"
+    suite.write_text("""[table1]
+methods = ["macad", "truesvo"]
+scenarios = ["bottleneck"]
+seeds = [0, 7]
+[table1.sources]
+truesvo = ["recog:checkpoints/recog-{scenario}-never/best.pt"]
+[fig3]
+methods = ["macad"]
+[figs45]
+method = "truesvo"
+[figs45.variants]
+full = "checkpoints/recog-{scenario}-never/best.pt"
+""")
     runs = tmp_path / "runs"
-    assert main(["reproduce", "--dry-run", "--runs", str(runs), "--scenarios", "bottleneck"]) == 0
+    assert main(["reproduce", "--suite", str(suite), "--dry-run", "--runs", str(runs)]) == 0
     out = capsys.readouterr().out
     assert "Table I's runs:" in out and "| bottleneck-macad-s0 | committed |" in out
-    assert "| bottleneck-copo-s0 | skipped |" in out  # without --train the suite trains nothing
-    # the bottleneck's committed networks learned the sparse layout's policy: they no longer take the default
-    # names, so Recog's row waits for the networks of this layout's TrueSVO, and the dry run says how to make them
-    assert "not evaluated (no such network file): recog:checkpoints/recog-bottleneck-full/best.pt" in out
-    assert "Figs. 4-5, bottleneck: recognition networks missing: ['checkpoints/recog-bottleneck-full/best.pt'" in out
+    assert "| bottleneck-macad-s7 | skipped |" in out  # without --train the suite trains nothing
+    # a network not made yet: its source is left out of the run's evaluation, and the figures say how to make it
+    assert "| bottleneck-truesvo-s0 | committed |" in out
+    assert "not evaluated (no such network file): recog:checkpoints/recog-bottleneck-never/best.pt" in out
+    assert "Figs. 4-5, bottleneck: recognition networks missing: ['checkpoints/recog-bottleneck-never/best.pt']" in out
     assert "`make recog-bottleneck DECISION=checkpoints/bottleneck-truesvo-s0/best.pt`, then `sumo-svo keep" in out
+    assert "fig3 bottleneck-macad-s0" in out  # what is ready
     assert not runs.exists()  # a dry run writes nothing
