@@ -177,3 +177,30 @@ def test_keep_replaces_no_file_and_no_unrelated_folder_and_undoes_a_cut_off_keep
     assert main(["keep", str(run), "--checkpoints", str(ckpts)]) == 0
     assert "0 file(s) written, 7 already the same" in capsys.readouterr().out
     assert sorted(p.name for p in ckpts.iterdir()) == [run.name]
+
+
+def test_the_evaluations_of_a_committed_run_are_kept_alone_and_only_if_they_are_of_it(tmp_path, capsys):
+    # The sweep evaluates a committed run into runs/<name>/voi without training it: that folder has no
+    # checkpoint, and what is kept from it is the evaluations, checked against the committed best.pt.
+    run = tmp_path / "runs" / "bottleneck-truesvo-s0"
+    (run / "voi").mkdir(parents=True)
+    shutil.copy(EVALUATED / "eval-200.csv", run / "eval-200.csv")
+    for name in ("eval-true.csv", "voi.md"):
+        shutil.copy(EVALUATED / "voi" / name, run / "voi" / name)
+    results = tmp_path / "results"
+    before = sorted(p.name for p in COMMITTED.iterdir())
+    assert main(["keep", str(run), "--checkpoints", str(ROOT / "checkpoints"), "--results", str(results)]) == 0
+    assert "3 file(s) written" in capsys.readouterr().out
+    assert (results / run.name / "voi" / "eval-true.csv").read_bytes() == (EVALUATED / "voi" / "eval-true.csv").read_bytes()
+    assert sorted(p.name for p in COMMITTED.iterdir()) == before  # the committed run is untouched
+    # without --results there is nothing to keep, and an evaluation of another checkpoint is refused
+    assert main(["keep", str(run), "--checkpoints", str(ROOT / "checkpoints")]) == 2
+    assert "has no config.json" in capsys.readouterr().err
+    csv = run / "voi" / "eval-true.csv"
+    lines = csv.read_text().splitlines(keepends=True)
+    meta = json.loads(lines[0][1:])
+    csv.write_text("# " + json.dumps({**meta, "checkpoint_sha256": "0" * 64}) + "\n" + "".join(lines[1:]))
+    (run / "voi" / "voi.md").touch()  # the report stays the newest file
+    assert main(["keep", str(run), "--checkpoints", str(ROOT / "checkpoints"), "--results", str(tmp_path / "r2")]) == 2
+    assert "is not an evaluation of the committed" in capsys.readouterr().err
+    assert not (tmp_path / "r2").exists()

@@ -4,7 +4,9 @@ A run folder (`runs/<group>/<name>/`) holds gigabytes of replay memory and inter
 is committed is small: the selected and the last checkpoint with their manifests, the run's config and its
 two CSV logs, under `checkpoints/<name>/` (the sweep evaluates a run it finds there instead of training it
 again, when the recipe is the same). With `--results DIR`, the run's evaluations (`eval-*.csv` and the
-value-of-information folder `voi/`) go to `DIR/<name>/`, where docs/RESULTS.md cites them.
+value-of-information folder `voi/`) go to `DIR/<name>/`, where docs/RESULTS.md cites them. A folder where
+the sweep only evaluated a committed run (no config.json, a `voi/` of `checkpoints/<name>/best.pt`, by its
+SHA-256) keeps just those evaluations.
 
 It never loses data and never mixes two runs:
 - refused: a run that a live process holds (its run lock: a training resuming there; the lock is only
@@ -147,6 +149,18 @@ def _add_missing(dest: Path, files: list[tuple[Path, Path]]) -> None:
         tmp.replace(target)
 
 
+def _check_evaluates(folder: Path, committed: Path) -> None:
+    """A folder where the sweep evaluated a committed run holds that run's evaluations only if every eval CSV
+    names the committed best.pt's SHA-256; refuse it otherwise (the checkpoint was replaced since)."""
+    from ..metrics import read_metadata
+
+    sha = read_json(committed / "best.json").get("sha256")
+    for csv in sorted([*folder.glob("voi/eval-*.csv"), *folder.glob("eval-*.csv")]):
+        if read_metadata(csv).get("checkpoint_sha256") != sha:
+            raise ConfigError(f"{csv} is not an evaluation of the committed {committed / 'best.pt'} (another SHA-256): "
+                              "evaluate it again (the sweep's command does), then keep its evaluations")
+
+
 def keep_run(folder: str | Path, checkpoints: str | Path = "checkpoints", results: str | Path | None = None,
              force: bool = False, allow_unfinished: bool = False) -> Kept:
     """Copy the run in `folder` to `checkpoints/<name>/` (and its evaluations to `results/<name>/`); see the
@@ -158,14 +172,19 @@ def keep_run(folder: str | Path, checkpoints: str | Path = "checkpoints", result
     if pid is not None:
         raise OutputDirLockedError(f"{folder} is held by the live process {pid} (a job writing there): wait for it to "
                                    "end, or stop it (it saves a checkpoint), then keep the run")
-    for needed in ("config.json", "best.pt"):
-        if not (folder / needed).is_file():
-            raise ConfigError(f"{folder} has no {needed}: it is not a run folder with a selected checkpoint "
-                              "(train it first, or resume it with the command that started it)")
-    why = unfinished(folder)
-    if why and not allow_unfinished:
-        raise ConfigError(f"{folder} is unfinished ({why}): resume it with the command that started it, or keep "
-                          "it as it is with --unfinished")
+    committed = Path(checkpoints) / folder.name
+    if not (folder / "config.json").is_file() and results is not None and (committed / "best.pt").is_file() \
+            and (folder / "voi").is_dir():
+        _check_evaluates(folder, committed)  # a sweep's evaluation folder of a committed run: its CSVs only
+    else:
+        for needed in ("config.json", "best.pt"):
+            if not (folder / needed).is_file():
+                raise ConfigError(f"{folder} has no {needed}: it is not a run folder with a selected checkpoint "
+                                  "(train it first, or resume it with the command that started it)")
+        why = unfinished(folder)
+        if why and not allow_unfinished:
+            raise ConfigError(f"{folder} is unfinished ({why}): resume it with the command that started it, or keep "
+                              "it as it is with --unfinished")
     kept = Kept(folder.name)
     by_dest: dict[Path, list[tuple[Path, Path]]] = {}
     for src, dest, rel in _plan(folder, Path(checkpoints), None if results is None else Path(results)):
