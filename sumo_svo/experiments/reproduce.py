@@ -202,7 +202,10 @@ def recognition_provenance(row: str, network: Path, evaluation: Path, scenario: 
     if recorded.get("sha256") and recorded.get("sha256") == evaluated.get("checkpoint_sha256"):
         return None
     source = recorded.get("path", "an unrecorded policy")
-    now = _file_sha(Path(recorded["path"])) if recorded.get("path") else None
+    from ..checkpoint import sha256
+
+    then = Path(recorded["path"]) if recorded.get("path") else None
+    now = sha256(then) if then is not None and then.is_file() else None
     if now is not None and now != recorded.get("sha256"):
         source += " as it was then (another file holds that path now)"
     return (f"{row}: its network {network} was trained on data of {source} (SHA-256 {str(recorded.get('sha256'))[:12]}), "
@@ -216,12 +219,6 @@ def recognition_remedy(scenario: str, decision: str) -> str:
     where the suite looks for it."""
     return (f"`make recog-{scenario} DECISION={decision}`, then `sumo-svo keep runs/recog-{scenario}-full "
             f"runs/recog-{scenario}-wo-map runs/recog-{scenario}-wo-attention` (into checkpoints/)")
-
-
-def _file_sha(path: Path) -> str | None:
-    from ..checkpoint import sha256
-
-    return sha256(path) if path.is_file() else None
 
 
 def paper_table(suite: Suite, scenario: str) -> str | None:

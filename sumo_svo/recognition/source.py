@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..checkpoint import sha256
 from ..config import ConfigError
 from ..features import recognition_view
 from ..metrics import recognition_errors
@@ -42,7 +43,7 @@ class RecognitionSource:
                               f"checkpoint; train one with `sumo-svo train-recog` (accepted forms: {', '.join(accepted_forms())})")
         self.accumulate = accumulate
         self.spec = f"recog{'-mean' if accumulate else ''}:{path}"
-        self.fingerprint = _sha(self.path)
+        self.fingerprint = sha256(self.path)
         """The network file's SHA-256: what the estimates depend on beyond the spec (evaluation CSVs record
         it, and an evaluation is reused only for the same network, not merely the same path)."""
         self.device = torch.device(device)
@@ -55,7 +56,7 @@ class RecognitionSource:
         from .load import load_recognition
 
         if self.net is None or self._scenario != env.scenario.name:
-            if _sha(self.path) != self.fingerprint:
+            if sha256(self.path) != self.fingerprint:
                 raise ConfigError(f"{self.path} changed since this evaluation began (a training writing it?): "
                                   "evaluate a finished or copied network, e.g. `sumo-svo keep` it first")
             self.net, self.manifest = load_recognition(self.path, str(self.device), env.features.static_table())
@@ -145,12 +146,6 @@ class RecognitionSource:
 
     def step_rows(self) -> list[dict]:
         return [{"step": t, "recog_error": e, "pairs": n} for t, e, n in self.steps]
-
-
-def _sha(path: Path) -> str:
-    from ..checkpoint import sha256
-
-    return sha256(path)
 
 
 register_source("recog", lambda arg: RecognitionSource(arg), "recog:PATH")
