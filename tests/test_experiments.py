@@ -280,6 +280,36 @@ def test_a_grid_that_trains_nothing_skips_what_is_neither_there_nor_committed(tm
         Grid(methods=["macad"], sources={"copo": ["noise"]}).validate()
 
 
+def test_a_sweep_starts_the_trainings_with_most_decisions_left_first(tmp_path):
+    """The longest tasks first: a training not started, then one stopped part-way, then a finished run's and
+    a committed run's evaluations (minutes each) in the grid's order, which fill the workers left free."""
+    import shutil
+
+    from sumo_svo.experiments.sweep import plan
+
+    ckpts, runs = tmp_path / "checkpoints", tmp_path / "runs"
+    shutil.copytree(ROOT / "checkpoints" / "bottleneck-macad-s0", ckpts / "bottleneck-macad-s0")
+    # seed 0 of ownsvo is finished, seed 1 stopped at 40,000 decisions, seed 2 not started; MACAD seed 0 is committed
+    shutil.copytree(ROOT / "checkpoints" / "bottleneck-ownsvo-s0", runs / "bottleneck-ownsvo-s0")
+    stopped = runs / "bottleneck-ownsvo-s1"
+    stopped.mkdir()
+    shutil.copy(runs / "bottleneck-ownsvo-s0" / "config.json", stopped)
+    (stopped / "ckpt-40000.pt").write_bytes(b"")
+    (stopped / "ckpt-40000.json").write_text(json.dumps({"step": 40_000}))
+    (stopped / "latest").write_text("ckpt-40000.pt")
+    grid = Grid(methods=["macad", "ownsvo"], seeds=[0, 1, 2], steps=100_000, episodes=2).validate()
+    p = plan(grid, COMMANDS, runs, ckpts, 2, 100)
+    assert [t.name for t in p.tasks] == [
+        "bottleneck-macad-s1 training", "bottleneck-macad-s2 training", "bottleneck-ownsvo-s2 training",  # 100,000 left
+        "bottleneck-ownsvo-s1 training",  # 60,000 left
+        "bottleneck-macad-s0 evaluation", "bottleneck-ownsvo-s0 training"]  # nothing left to train: the grid's order
+    assert p.follow_ups["bottleneck-ownsvo-s0 training"][0].name == "bottleneck-ownsvo-s0 evaluation"
+    from sumo_svo.experiments.status import decisions_left
+
+    assert decisions_left(runs / "bottleneck-ownsvo-s0", 100_000) == 0
+    assert decisions_left(stopped, 100_000) == 60_000 and decisions_left(runs / "nothing", 100_000) == 100_000
+
+
 @pytest.mark.sumo
 def test_a_sweep_trains_evaluates_then_resumes_with_nothing_to_do(tmp_path, capsys):
     runs = tmp_path / "runs"

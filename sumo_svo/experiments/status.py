@@ -1,7 +1,7 @@
 """Where a grid's runs stand (`sumo-svo sweep --status`, `sumo-svo reproduce --dry-run`). It only reads:
 no lock is taken, no file written, so it is safe beside a sweep that is training.
 
-For each run of the grid, in the sweep's own order and by its own rules (sweep.plan):
+For each run of the grid, in the grid's order and by the sweep's own rules (sweep.plan):
 - where it comes from: its run folder under `runs`, or the committed run under `checkpoints` that the sweep
   would evaluate instead (same recipe), or neither yet;
 - its state: finished (the grid's budget reached: the sweep's `train --resume --steps` has nothing to do;
@@ -87,6 +87,16 @@ def _latest_step(folder: Path) -> int | None:
     path = latest(folder)
     step = read_json(path.with_suffix(".json")).get("step") if path is not None else None
     return int(step) if step is not None else None
+
+
+def decisions_left(folder: Path, budget: int) -> int:
+    """Decisions a `train --resume --steps budget` of `folder` still has to train: 0 once final.pt holds the
+    budget, else the budget less the checkpoint a resume continues from (all of it for a run not started)."""
+    if (folder / "final.pt").is_file():
+        final = read_json(folder / "final.json").get("step")
+        if final is not None and int(final) >= budget:
+            return 0
+    return max(budget - (_latest_step(folder) or 0), 0) if (folder / "config.json").exists() else budget
 
 
 def evaluation_done(voi: Path, sources: list[str], checkpoint: Path, grid: Grid) -> bool:

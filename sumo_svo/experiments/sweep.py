@@ -7,7 +7,9 @@
   bookkeeping differences such as eval_episodes are printed and noted under the tables).
 - Every training is one pool task in a process of its own (one SUMO each), with one torch thread when
   several run at a time; a run's evaluation is queued as soon as its training ends, so an interrupted
-  sitting keeps every finished run's numbers. A failed task is retried once, then reported by name with
+  sitting keeps every finished run's numbers. The trainings with decisions left start first, the most
+  left first (the longest tasks first shortens the sitting: the minutes-long evaluations of finished and
+  committed runs fill the workers the trainings leave free), then the rest in the grid's order. A failed task is retried once, then reported by name with
   its log, and stops nothing else; a training stopped by Ctrl-C with a checkpoint is reported as stopped
   (the same command resumes it).
 - Evaluation: `sumo-svo voi --reuse` of best.pt on `episodes` episodes from `eval_seed` (the same seeds
@@ -32,6 +34,7 @@ from typing import Any
 from ..errors import ConfigError
 from .grid import Grid, Run, committed_differences, missing_networks, run_sources, svo_tag
 from .keep import unfinished
+from .status import decisions_left
 from ..pool import Outcome, Pool, Task, TaskStopped
 
 STOPPED = 130
@@ -160,11 +163,12 @@ def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers:
         evaluations[evaluation.name] = (run, folder / f"eval-{grid.episodes}.csv")
         if source is folder and grid.train:  # resumes it (nothing to do when it is complete)
             training = Task(f"{run.name} training", train_task, (commands.main, run.train_argv(folder, threads), cwd), log=log)
-            tasks.append(training)
+            tasks.append((-decisions_left(folder, grid.steps), training))
             follow_ups[training.name] = [evaluation]
         else:
-            tasks.append(evaluation)
-    return Plan(tasks, follow_ups, evaluations, notes, skipped)
+            tasks.append((0, evaluation))
+    tasks.sort(key=lambda t: t[0])  # stable: the most decisions left first, ties in the grid's order
+    return Plan([t for _, t in tasks], follow_ups, evaluations, notes, skipped)
 
 
 def run_sweep(grid: Grid, commands: Commands, pool: Pool, runs: str | Path = "runs",
