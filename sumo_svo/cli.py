@@ -453,6 +453,8 @@ def cmd_table(args: argparse.Namespace) -> int:
         text = tables.step_table(args.csv, args.metrics, args.labels, args.best_min_speed)
     elif kind == "peak-vs-end":
         text = tables.peak_table(args.csv, args.labels, args.best_min_speed)
+    elif kind == "learning":
+        text = tables.learning_table(args.group, args.threshold, args.late_from, args.reference)
     elif kind == "by-svo":
         text = tables.svo_table(args.csv, args.bins)
     elif kind == "by-svo-paired":
@@ -549,6 +551,13 @@ def add_analysis_parsers(sub) -> None:
     p = kind("peak-vs-end", "late degradation: per run, the evaluation best.pt holds against the last one", labels=True)
     p.add_argument("csv", nargs="+", metavar="EVAL_CSV")
     p.add_argument("--best-min-speed", type=float, default=40.0, metavar="SPEED", help="the best.pt speed floor")
+    p = kind("learning", "how fast methods learn: per run, the first in-training evaluation at a success threshold "
+             "and the mean success late in training; per method, over its seeds, against a reference")
+    p.add_argument("--group", action="append", required=True, metavar="LABEL=EVAL_CSV,EVAL_CSV,...",
+                   help="one run's eval.csv per training seed; repeat per method")
+    p.add_argument("--threshold", type=float, default=75.0, help="success (%%) to reach (default 75)")
+    p.add_argument("--late-from", type=int, default=50_000, help="late training: the evaluations from this many decisions on")
+    p.add_argument("--reference", help="the group the others' late success is compared with (Welch's t over the seed means)")
     p = kind("by-svo", "per-agent CSVs (--agents-csv): success, off-road, speed per SVO bin")
     p.add_argument("csv", nargs="+", metavar="AGENTS_CSV")
     p.add_argument("--bins", type=int, default=5, help="equal SVO bins over [0, 1]")

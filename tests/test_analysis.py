@@ -102,6 +102,28 @@ def test_peak_table_compares_the_best_pt_evaluation_with_the_last(tmp_path):
         tables.peak_table([path], ["a", "b"])
 
 
+def test_learning_table_gives_when_each_run_reached_the_threshold_and_its_late_success(tmp_path):
+    def run(name, steps, success):
+        return str(write_csv(tmp_path / name / "eval.csv", pd.DataFrame({"train_step": steps, "success": success,
+                                                                           "speed": [70.0] * len(steps)})))
+
+    a = [run("a-s0", [10000, 50000], [40.0, 60.0]),  # never reaches 75; late 60
+         run("a-s1", [10000, 10000, 50000, 60000], [70.0, 90.0, 70.0, 70.0])]  # 80 at 10k (mean of two); late 70
+    b = [run("b-s0", [10000, 50000], [50.0, 80.0]), run("b-s1", [10000, 50000], [76.0, 90.0])]  # late 80, 90
+    lines = tables.learning_table([f"a={a[0]},{a[1]}", f"b={b[0]},{b[1]}"], reference="b").splitlines()
+    assert lines[2:5] == ["| a (a-s0) | - | 60.0 |  |", "| a (a-s1) | 10,000 | 70.0 |  |",
+                          "| **a** (1 of 2 seeds reached 75 %) |  | 65.0 | -20.0; t [-50.4, +10.4] |"]  # Welch, df = 2
+    assert lines[5:] == ["| b (b-s0) | 50,000 | 80.0 |  |", "| b (b-s1) | 10,000 | 90.0 |  |",
+                         "| **b** (2 of 2 seeds reached 75 %) |  | 85.0 |  |"]
+    assert "late success" not in tables.learning_table([f"a={a[0]}"]).splitlines()[0]  # no reference: no column
+    with pytest.raises(ConfigError, match="no in-training evaluation at or after 70,000"):
+        tables.learning_table([f"a={a[0]}"], late_from=70_000)
+    with pytest.raises(ConfigError, match="LABEL=EVAL_CSV"):
+        tables.learning_table([a[0]])
+    with pytest.raises(ConfigError, match="not one of the groups"):
+        tables.learning_table([f"a={a[0]}"], reference="c")
+
+
 def test_seeds_table_gives_each_seed_and_an_interval_over_seeds(tmp_path):
     paths = {}
     for method, base in (("a", 80.0), ("b", 60.0)):
