@@ -102,7 +102,7 @@ def test_peak_table_compares_the_best_pt_evaluation_with_the_last(tmp_path):
         tables.peak_table([path], ["a", "b"])
 
 
-def test_learning_table_gives_when_each_run_reached_the_threshold_and_its_late_success(tmp_path):
+def test_learning_table_gives_when_each_run_reached_the_threshold_and_its_late_success(tmp_path, capsys):
     def run(name, steps, success):
         return str(write_csv(tmp_path / name / "eval.csv", pd.DataFrame({"train_step": steps, "success": success,
                                                                            "speed": [70.0] * len(steps)})))
@@ -122,6 +122,16 @@ def test_learning_table_gives_when_each_run_reached_the_threshold_and_its_late_s
         tables.learning_table([a[0]])
     with pytest.raises(ConfigError, match="not one of the groups"):
         tables.learning_table([f"a={a[0]}"], reference="c")
+    with pytest.raises(ConfigError, match="no eval.csv named"):
+        tables.learning_table(["a=,"])
+    with pytest.raises(ConfigError, match="named twice"):
+        tables.learning_table([f"a={a[0]}", f"b={a[0]}"])
+    # one seed a side: the point difference, no interval
+    assert tables.learning_table([f"a={a[0]}", f"b={b[0]}"], reference="b").splitlines()[3].endswith(
+        "| 60.0 | -20.0; t n/a (one seed a side: no spread) |")
+    # the CLI prints the same table
+    assert cli_main(["table", "learning", "--group", f"a={a[0]},{a[1]}", "--group", f"b={b[0]},{b[1]}", "--reference", "b"]) == 0
+    assert "| **a** (1 of 2 seeds reached 75 %) |  | 65.0 | -20.0; t [-50.4, +10.4] |" in capsys.readouterr().out
 
 
 def test_seeds_table_gives_each_seed_and_an_interval_over_seeds(tmp_path):

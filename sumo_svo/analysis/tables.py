@@ -114,8 +114,14 @@ def learning_table(groups: list[str], threshold: float = 75.0, late_from: int = 
         label, sep, paths = spec.partition("=")
         if not sep or not label or not paths:
             raise ConfigError(f"--group {spec!r}: write LABEL=EVAL_CSV[,EVAL_CSV...], one run's eval.csv per training seed")
-        parsed.append((label, [x for x in paths.split(",") if x]))
+        files = [x for x in paths.split(",") if x]
+        if not files:
+            raise ConfigError(f"--group {spec!r}: no eval.csv named; write LABEL=EVAL_CSV[,EVAL_CSV...]")
+        parsed.append((label, files))
     labels = [label for label, _ in parsed]
+    every = [Path(f).resolve() for _, files in parsed for f in files]
+    if len(set(every)) != len(every):
+        raise ConfigError("--group: an eval.csv is named twice; each training run counts once, in one group")
     if len(set(labels)) != len(labels):
         raise ConfigError(f"--group labels repeat: {labels}; give each method its own label")
     if reference is not None and reference not in labels:
@@ -136,8 +142,10 @@ def learning_table(groups: list[str], threshold: float = 75.0, late_from: int = 
         rows += [[f"{label} ({name})", "-" if first is None else f"{first:,}", f"{value:.1f}", ""] for name, first, value in found]
         diff = ""
         if reference is not None and label != reference:
-            t = seed_t_interval([np.array([v]) for *_, v in found], [np.array([v]) for *_, v in runs[reference]], paired=False)
-            diff = "" if t is None else f"{t[0]:+.1f}; t [{t[1]:+.1f}, {t[2]:+.1f}]"
+            a, b = [v for *_, v in found], [v for *_, v in runs[reference]]
+            t = seed_t_interval([np.array([v]) for v in a], [np.array([v]) for v in b], paired=False)
+            diff = (f"{np.mean(a) - np.mean(b):+.1f}; t n/a (one seed a side: no spread)" if t is None
+                    else f"{t[0]:+.1f}; t [{t[1]:+.1f}, {t[2]:+.1f}]")
         reached = sum(first is not None for _, first, _ in found)
         rows.append([f"**{label}** ({reached} of {len(found)} seeds reached {threshold:g} %)", "",
                      f"{np.mean([v for *_, v in found]):.1f}", diff])
