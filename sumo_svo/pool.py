@@ -13,7 +13,8 @@ What holds whatever the backend:
   error's text; a task that stops on SIGINT/SIGTERM (or raises `TaskStopped`) is reported stopped and
   is not retried (its run resumes from its checkpoint);
 - a first Ctrl-C in the caller starts nothing new and waits for the running tasks (a training saves a
-  checkpoint and stops: the local workers share the terminal's signal; Ray tasks are cancelled), a
+  checkpoint and stops: the local workers share the terminal's signal; Ray tasks are cancelled, which
+  Ray does on a best-effort basis: a task that misses its cancel runs to its end and is reported done), a
   second one abandons them. SIGTERM to the caller (`kill PID`, or `kill -- -PGID` of its process group)
   is a first Ctrl-C that the caller also passes on to its local workers; in a worker SIGTERM interrupts
   any task as Ctrl-C does (a training's own handler saves first), so every running task is reported

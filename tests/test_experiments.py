@@ -153,6 +153,10 @@ def test_sigterm_to_the_caller_cancels_the_ray_tasks_which_save_and_stop(tmp_pat
     def kill_when_started():
         while not (tmp_path / "started").exists():
             time.sleep(0.01)
+        # A training is cancelled minutes into its run. Ray's cancel is best-effort: once (2026-12-17, Ray 2.61,
+        # the full suite beside two trainings on 2 cores) a cancel sent the moment the task began was lost and
+        # the task ran to its end ("done"); the owner may not yet know the task runs. So give it a moment.
+        time.sleep(2.0)
         os.kill(os.getpid(), signal.SIGTERM)
 
     import sys
