@@ -13,8 +13,8 @@ What holds whatever the backend:
   error's text; a task that stops on SIGINT/SIGTERM (or raises `TaskStopped`) is reported stopped and
   is not retried (its run resumes from its checkpoint);
 - a first Ctrl-C in the caller starts nothing new and waits for the running tasks (a training saves a
-  checkpoint and stops: the local workers share the terminal's signal; Ray tasks are cancelled, which
-  Ray does on a best-effort basis: a task that misses its cancel runs to its end and is reported done), a
+  checkpoint and stops: the local workers share the terminal's signal; Ray tasks are cancelled, a
+  simulated SIGINT in the task, which works for a caller started in the background too), a
   second one abandons them. SIGTERM to the caller (`kill PID`, or `kill -- -PGID` of its process group)
   is a first Ctrl-C that the caller also passes on to its local workers; in a worker SIGTERM interrupts
   any task as Ctrl-C does (a training's own handler saves first), so every running task is reported
@@ -377,6 +377,17 @@ def _import_ray():
     return ray
 
 
+def _ray_execute(task: Task) -> tuple[str, Any]:
+    """`execute` in a Ray worker. Ray cancels a running task by simulating SIGINT in the worker's main thread,
+    which Python ignores where SIGINT is ignored: in the workers of a caller started in the background
+    (`nohup sumo-svo sweep ... &`), which inherit SIG_IGN. A task that sets no handler of its own (an
+    evaluation; a training sets its own) would then miss its cancel and run to its end, so SIGINT raises
+    KeyboardInterrupt here as in a terminal."""
+    if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) in (signal.SIG_IGN, signal.SIG_DFL):
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    return execute(task)
+
+
 class RayPool(Pool):
     """Ray tasks, one CPU each. `address` None starts a local Ray on this machine (`workers` CPUs); "auto"
     or "HOST:PORT" joins a running cluster (`ray start --head` ...): there the package must be installed
@@ -392,8 +403,8 @@ class RayPool(Pool):
             ray.init(include_dashboard=False, logging_level="WARNING", **kw)
         # max_calls=1: the worker process exits after the task (a fresh process); max_retries=0: retries
         # are ours, the same for both backends.
-        self._fresh = ray.remote(num_cpus=1, max_calls=1, max_retries=0)(execute)
-        self._shared = ray.remote(num_cpus=1, max_retries=0)(execute)
+        self._fresh = ray.remote(num_cpus=1, max_calls=1, max_retries=0)(_ray_execute)
+        self._shared = ray.remote(num_cpus=1, max_retries=0)(_ray_execute)
         self._refs: dict = {}  # ObjectRef -> Task
 
     def _start(self, task: Task) -> None:

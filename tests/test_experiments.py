@@ -145,7 +145,9 @@ def interrupted_saving_task(folder: str) -> None:
 
 def test_sigterm_to_the_caller_cancels_the_ray_tasks_which_save_and_stop(tmp_path, local_ray):
     """`kill PID` of a sweep on Ray: the caller cancels its running tasks (a KeyboardInterrupt in each, as a
-    Ctrl-C gives a local worker), reports them stopped, starts nothing new and gets its own handling back."""
+    Ctrl-C gives a local worker), reports them stopped, starts nothing new and gets its own handling back.
+    Also when the caller runs in the background with SIGINT ignored, which its Ray workers inherit (the
+    task here sets no SIGINT handler of its own: pool._ray_execute gives it Python's)."""
     import signal
     import threading
     import time
@@ -153,10 +155,6 @@ def test_sigterm_to_the_caller_cancels_the_ray_tasks_which_save_and_stop(tmp_pat
     def kill_when_started():
         while not (tmp_path / "started").exists():
             time.sleep(0.01)
-        # A training is cancelled minutes into its run. Ray's cancel is best-effort: once (2026-12-17, Ray 2.61,
-        # the full suite beside two trainings on 2 cores) a cancel sent the moment the task began was lost and
-        # the task ran to its end ("done"); the owner may not yet know the task runs. So give it a moment.
-        time.sleep(2.0)
         os.kill(os.getpid(), signal.SIGTERM)
 
     import sys
