@@ -13,8 +13,9 @@ What holds whatever the backend:
   error's text; a task that stops on SIGINT/SIGTERM (or raises `TaskStopped`) is reported stopped and
   is not retried (its run resumes from its checkpoint);
 - a first Ctrl-C in the caller starts nothing new and waits for the running tasks (a training saves a
-  checkpoint and stops: the local workers share the terminal's signal; Ray tasks are cancelled, a
-  simulated SIGINT in the task, which works for a caller started in the background too), a
+  checkpoint and stops: the local workers share the terminal's signal; Ray tasks are cancelled, once
+  each: a simulated SIGINT in the task, which works for a caller started in the background too, on a
+  best-effort basis: a task that misses its cancel runs to its end and is reported done), a
   second one abandons them. SIGTERM to the caller (`kill PID`, or `kill -- -PGID` of its process group)
   is a first Ctrl-C that the caller also passes on to its local workers; in a worker SIGTERM interrupts
   any task as Ctrl-C does (a training's own handler saves first), so every running task is reported
@@ -379,10 +380,12 @@ def _import_ray():
 
 def _ray_execute(task: Task) -> tuple[str, Any]:
     """`execute` in a Ray worker. Ray cancels a running task by simulating SIGINT in the worker's main thread,
-    which Python ignores where SIGINT is ignored: in the workers of a caller started in the background
-    (`nohup sumo-svo sweep ... &`), which inherit SIG_IGN. A task that sets no handler of its own (an
-    evaluation; a training sets its own) would then miss its cancel and run to its end, so SIGINT raises
-    KeyboardInterrupt here as in a terminal."""
+    which Python ignores where SIGINT is ignored: in the workers of a local Ray started by a caller that was
+    itself started with `&` from a script or other non-interactive shell (`nohup sumo-svo sweep ... &` in a
+    script), or, on a cluster, by such a `ray start`; they inherit SIG_IGN. A task that sets no handler of
+    its own (an evaluation; a training sets its own) would then miss its cancel and run to its end, so
+    SIGINT raises KeyboardInterrupt here as in a terminal. (A cancel that comes while the task's arguments
+    are still being unpickled, before this runs, can still be missed.)"""
     if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) in (signal.SIG_IGN, signal.SIG_DFL):
         signal.signal(signal.SIGINT, signal.default_int_handler)
     return execute(task)
@@ -406,6 +409,7 @@ class RayPool(Pool):
         self._fresh = ray.remote(num_cpus=1, max_calls=1, max_retries=0)(_ray_execute)
         self._shared = ray.remote(num_cpus=1, max_retries=0)(_ray_execute)
         self._refs: dict = {}  # ObjectRef -> Task
+        self._cancelled: set = set()  # the refs already cancelled (each is cancelled once)
 
     def _start(self, task: Task) -> None:
         ref = (self._fresh if task.fresh else self._shared).remote(task)
@@ -414,6 +418,7 @@ class RayPool(Pool):
     def _wait(self) -> tuple[Task, str, Any]:
         ready, _ = self._blocking(self._ray.wait, list(self._refs), num_returns=1)
         task = self._refs.pop(ready[0])
+        self._cancelled.discard(ready[0])
         try:
             status, value = self._ray.get(ready[0])
         except self._ray.exceptions.TaskCancelledError:
@@ -423,8 +428,12 @@ class RayPool(Pool):
         return task, status, value
 
     def _interrupt(self, terminated: bool = False) -> None:
+        # once per task: a second simulated SIGINT would make a training abandon the save the first one
+        # started (runs.StopFlag), where a local worker's second SIGTERM changes nothing
         for ref in self._refs:
-            self._ray.cancel(ref)  # a KeyboardInterrupt in the task: a training saves and stops
+            if ref not in self._cancelled:
+                self._cancelled.add(ref)
+                self._ray.cancel(ref)  # a KeyboardInterrupt in the task: a training saves and stops
 
     def _abandon(self) -> None:
         for ref in self._refs:

@@ -176,38 +176,52 @@ def test_sigterm_to_the_caller_cancels_the_ray_tasks_which_save_and_stop(tmp_pat
 BACKGROUND_RAY_SWEEP = """
 import os, signal, sys, threading, time
 from pathlib import Path
-from sumo_svo.pool import Task, make_pool
+from sumo_svo.pool import Task, TaskStopped, make_pool
 
 folder = sys.argv[1]
 
-def task(folder):  # sets no SIGINT handler of its own, as an evaluation task; Python steps between short waits
-    Path(folder, "started").write_text("")
-    deadline = time.monotonic() + 60
+def wait(seconds):  # Python steps between short waits, so a simulated SIGINT is taken at once
+    deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         time.sleep(0.01)
 
-def kill_when_started():
-    while not Path(folder, "started").exists():
-        time.sleep(0.01)
-    os.kill(os.getpid(), signal.SIGTERM)
+def task(folder):  # sets no SIGINT handler of its own; on the cancel it "saves" for 3 s, then stops
+    Path(folder, "started").write_text("")
+    try:
+        wait(60)
+    except KeyboardInterrupt:
+        Path(folder, "saving").write_text("")
+        wait(3)  # a second cancel here would abandon the save
+        Path(folder, "saved").write_text("")
+        raise TaskStopped("saved") from None
 
-assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
-threading.Thread(target=kill_when_started, daemon=True).start()
+def kill_twice():
+    for mark in ("started", "saving"):
+        while not Path(folder, mark).exists():
+            time.sleep(0.01)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+signal.signal(signal.SIGINT, signal.SIG_IGN)  # as `cmd &` from a script leaves it, before Ray starts
+threading.Thread(target=kill_twice, daemon=True).start()
 with make_pool(1, "local") as pool:
     print([(o.task.name, o.status) for o in pool.run([Task("wait", task, (folder,))])])
 """
 
 
 def test_a_ray_sweep_started_in_the_background_still_stops_its_tasks(tmp_path):
-    """`nohup sumo-svo sweep --ray-address local ... &`: SIGINT is ignored in the caller, and so in the Ray
-    workers it starts; Ray's cancel (a simulated SIGINT) must still stop a task that sets no handler."""
+    """`sumo-svo sweep --ray-address local ... &` from a script: SIGINT is ignored in the caller, and so in the
+    Ray workers it starts; Ray's cancel (a simulated SIGINT) must still stop a task that sets no handler,
+    and a second SIGTERM to the caller must not cancel it again."""
     ray_or_skip()
-    import signal
     import sys
 
-    out = subprocess.run([sys.executable, "-c", BACKGROUND_RAY_SWEEP, str(tmp_path)], capture_output=True, text=True,
-                         timeout=180, cwd=ROOT, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    try:
+        out = subprocess.run([sys.executable, "-c", BACKGROUND_RAY_SWEEP, str(tmp_path)], capture_output=True,
+                             text=True, timeout=180, cwd=ROOT)
+    except subprocess.TimeoutExpired as exc:
+        pytest.fail(f"the background Ray sweep did not end: {exc.stdout}\n{exc.stderr}")
     assert "[('wait', 'stopped')]" in out.stdout, out.stdout + out.stderr
+    assert (tmp_path / "saved").exists(), "a second SIGTERM cancelled the task again, in the middle of its save"
 
 
 def test_the_ray_pool_gives_the_local_pools_outcomes(tmp_path, local_ray):
