@@ -454,7 +454,7 @@ def cmd_table(args: argparse.Namespace) -> int:
     elif kind == "peak-vs-end":
         text = tables.peak_table(args.csv, args.labels, args.best_min_speed)
     elif kind == "learning":
-        text = tables.learning_table(args.group, args.threshold, args.late_from, args.reference)
+        text = seeds.learning_table(args.group, args.threshold, args.late_from, args.reference)
     elif kind == "by-svo":
         text = tables.svo_table(args.csv, args.bins)
     elif kind == "by-svo-paired":

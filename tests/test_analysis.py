@@ -110,24 +110,24 @@ def test_learning_table_gives_when_each_run_reached_the_threshold_and_its_late_s
     a = [run("a-s0", [10000, 50000], [40.0, 60.0]),  # never reaches 75; late 60
          run("a-s1", [10000, 10000, 50000, 60000], [70.0, 90.0, 70.0, 70.0])]  # 80 at 10k (mean of two); late 70
     b = [run("b-s0", [10000, 50000], [50.0, 80.0]), run("b-s1", [10000, 50000], [76.0, 90.0])]  # late 80, 90
-    lines = tables.learning_table([f"a={a[0]},{a[1]}", f"b={b[0]},{b[1]}"], reference="b").splitlines()
+    lines = seeds.learning_table([f"a={a[0]},{a[1]}", f"b={b[0]},{b[1]}"], reference="b").splitlines()
     assert lines[2:5] == ["| a (a-s0) | - | 60.0 |  |", "| a (a-s1) | 10,000 | 70.0 |  |",
                           "| **a** (1 of 2 seeds reached 75 %) |  | 65.0 | -20.0; t [-50.4, +10.4] |"]  # Welch, df = 2
     assert lines[5:] == ["| b (b-s0) | 50,000 | 80.0 |  |", "| b (b-s1) | 10,000 | 90.0 |  |",
                          "| **b** (2 of 2 seeds reached 75 %) |  | 85.0 |  |"]
-    assert "late success" not in tables.learning_table([f"a={a[0]}"]).splitlines()[0]  # no reference: no column
+    assert "late success" not in seeds.learning_table([f"a={a[0]}"]).splitlines()[0]  # no reference: no column
     with pytest.raises(ConfigError, match="no in-training evaluation at or after 70,000"):
-        tables.learning_table([f"a={a[0]}"], late_from=70_000)
+        seeds.learning_table([f"a={a[0]}"], late_from=70_000)
     with pytest.raises(ConfigError, match="LABEL=EVAL_CSV"):
-        tables.learning_table([a[0]])
+        seeds.learning_table([a[0]])
     with pytest.raises(ConfigError, match="not one of the groups"):
-        tables.learning_table([f"a={a[0]}"], reference="c")
+        seeds.learning_table([f"a={a[0]}"], reference="c")
     with pytest.raises(ConfigError, match="no eval.csv named"):
-        tables.learning_table(["a=,"])
+        seeds.learning_table(["a=,"])
     with pytest.raises(ConfigError, match="named twice"):
-        tables.learning_table([f"a={a[0]}", f"b={a[0]}"])
+        seeds.learning_table([f"a={a[0]}", f"b={a[0]}"])
     # one seed a side: the point difference, no interval
-    assert tables.learning_table([f"a={a[0]}", f"b={b[0]}"], reference="b").splitlines()[3].endswith(
+    assert seeds.learning_table([f"a={a[0]}", f"b={b[0]}"], reference="b").splitlines()[3].endswith(
         "| 60.0 | -20.0; t n/a (one seed a side: no spread) |")
     # the CLI prints the same table
     assert cli_main(["table", "learning", "--group", f"a={a[0]},{a[1]}", "--group", f"b={b[0]},{b[1]}", "--reference", "b"]) == 0

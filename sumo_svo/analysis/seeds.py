@@ -5,7 +5,7 @@ trained runs (by checkpoint SHA-256, seed by seed: one policy under two neighbou
 methods' separate trainings have their seeds resampled independently (stats.seeds_difference). Each
 difference also carries `t [lo, hi]`, the interval from the per-seed means (stats.seed_t_interval), since
 a bootstrap over 2-3 seeds is too narrow. Also the tables the experiment runner writes for a folder of
-runs."""
+runs, and how fast methods learn over their seeds (learning_table, from the runs' in-training evaluations)."""
 from __future__ import annotations
 
 import re
@@ -18,7 +18,7 @@ from ..config import ConfigError
 from ..metrics import read_metadata
 from ..stats import paired_seeds_difference, seed_t_interval, seeds_bootstrap, seeds_difference
 from .markdown import interval_cell, markdown_table
-from .tables import read_csv
+from .tables import read_csv, read_eval, run_label
 
 RUNNER_METRICS = ["success", "crash", "speed"]
 """The columns of the runner's over-seeds tables."""
@@ -39,12 +39,15 @@ def training_seed(path: str | Path, index: int) -> str:
     return f"#{index}"
 
 
-def parse_group(text: str) -> tuple[str, list[str]]:
-    """'LABEL=a.csv,b.csv,...' (one evaluation CSV per training seed) -> (label, paths)."""
-    if "=" not in text:
-        raise ConfigError(f"--group {text!r}: use LABEL=file.csv,file.csv,...")
-    label, files = text.split("=", 1)
-    return label, [f for f in files.split(",") if f]
+def parse_group(text: str, what: str = "evaluation CSV") -> tuple[str, list[str]]:
+    """'LABEL=a.csv,b.csv,...' (one `what` per training seed) -> (label, paths)."""
+    label, sep, files = text.partition("=")
+    paths = [f for f in files.split(",") if f]
+    if not sep or not label:
+        raise ConfigError(f"--group {text!r}: write LABEL=EVAL_CSV[,EVAL_CSV...], one {what} per training seed")
+    if not paths:
+        raise ConfigError(f"--group {text!r}: no {what} named; write LABEL=EVAL_CSV[,EVAL_CSV...]")
+    return label, paths
 
 
 def seeds_table(groups: list[str] | dict[str, list[str]], metrics: list[str], reference: str | None = None,
@@ -170,3 +173,51 @@ def seeds_in(runs: str | Path, scenario: str, method: str, tag: str = "") -> lis
     pattern = re.compile(re.escape(f"{scenario}-{method}{tag}-s") + r"(\d+)$")
     found = (pattern.match(p.name) for p in Path(runs).iterdir() if p.is_dir())
     return sorted(int(m.group(1)) for m in found if m)
+
+
+def learning_table(groups: list[str], threshold: float = 75.0, late_from: int = 50_000,
+                   reference: str | None = None) -> str:
+    """How fast methods learn, from their runs' in-training evaluations: `groups` are "LABEL=EVAL_CSV,..."
+    (one run's eval.csv per training seed). Per run: the first evaluation step whose mean success reaches
+    `threshold` % ("-" if none did within its budget) and the mean success of the evaluations at or after
+    `late_from` decisions (each step weighted alike). Per group: how many seeds reached the threshold, and the
+    mean over seeds of the late success, with Welch's t interval against `reference` over the seed means
+    (stats.seed_t_interval; the in-training evaluations are few episodes each, 20-50 here, on seeds apart from
+    every held-out evaluation, so a run's value is noisy and the interval over seeds carries that noise)."""
+    parsed = [parse_group(spec, "eval.csv") for spec in groups]
+    labels = [label for label, _ in parsed]
+    every = [Path(f).resolve() for _, files in parsed for f in files]
+    if len(set(every)) != len(every):
+        raise ConfigError("--group: an eval.csv is named twice; each training run counts once, in one group")
+    if len(set(labels)) != len(labels):
+        raise ConfigError(f"--group labels repeat: {labels}; give each method its own label")
+    if reference is not None and reference not in labels:
+        raise ConfigError(f"--reference {reference!r}: not one of the groups {labels}")
+    runs = {}  # label -> [(run name, first step reaching the threshold or None, late mean success)]
+    for label, paths in parsed:
+        runs[label] = []
+        for path in paths:
+            means = read_eval(path).groupby("train_step")["success"].mean()
+            hit = means.index[means.values >= threshold]
+            tail = means[means.index >= late_from]
+            if tail.empty:
+                raise ConfigError(f"{path}: no in-training evaluation at or after {late_from:,} decisions; "
+                                  "lower --late-from or pass runs trained that far")
+            runs[label].append((run_label(path), int(hit[0]) if len(hit) else None, float(tail.mean())))
+    rows = []
+    for label, found in runs.items():
+        rows += [[f"{label} ({name})", "-" if first is None else f"{first:,}", f"{value:.1f}", ""] for name, first, value in found]
+        diff = ""
+        if reference is not None and label != reference:
+            a, b = [v for *_, v in found], [v for *_, v in runs[reference]]
+            t = seed_t_interval([np.array([v]) for v in a], [np.array([v]) for v in b], paired=False)
+            diff = (f"{np.mean(a) - np.mean(b):+.1f}; t n/a (one seed a side: no spread)" if t is None
+                    else f"{t[0]:+.1f}; t [{t[1]:+.1f}, {t[2]:+.1f}]")
+        reached = sum(first is not None for _, first, _ in found)
+        rows.append([f"**{label}** ({reached} of {len(found)} seeds reached {threshold:g} %)", "",
+                     f"{np.mean([v for *_, v in found]):.1f}", diff])
+    head = ["run", f"first evaluation at >= {threshold:g} % success (decisions)", f"mean success from {late_from:,} (%)",
+            f"late success - {reference}"]
+    if reference is None:
+        head, rows = head[:-1], [r[:-1] for r in rows]
+    return markdown_table(head, rows)

@@ -1,6 +1,5 @@
 """Tables over per-episode and per-agent CSVs: mean +- std over episodes, the in-training evaluations by
-step, best.pt against the last evaluation (late degradation), how fast methods learn over their training
-seeds, and success per SVO bin."""
+step, best.pt against the last evaluation (late degradation), and success per SVO bin."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -58,7 +57,7 @@ def best_step(means: pd.DataFrame, floor: float) -> int:
     return best
 
 
-def _run_name(path: str | Path) -> str:
+def run_label(path: str | Path) -> str:
     return Path(path).parent.name  # eval.csv sits in its run folder, named after the run
 
 
@@ -72,7 +71,7 @@ def step_table(paths: list[str], metrics: list[str], labels: list[str] | None = 
     rows = []
     for k, path in enumerate(paths):
         df = read_eval(path)
-        name = labels[k] if labels else _run_name(path)
+        name = labels[k] if labels else run_label(path)
         steps = df.groupby("train_step")
         means = steps[["success", "speed"]].mean()
         chosen = [best_step(means, f) for f in floors]
@@ -93,66 +92,8 @@ def peak_table(paths: list[str], labels: list[str] | None = None, best_min_speed
         means = read_eval(path).groupby("train_step")[["success", "speed"]].mean()
         best, last = best_step(means, best_min_speed), means.index[-1]
         b, e = means.loc[best], means.loc[last]
-        rows.append([labels[k] if labels else _run_name(path), f"{best:,}", f"{b['success']:.1f}", f"{b['speed']:.1f}",
+        rows.append([labels[k] if labels else run_label(path), f"{best:,}", f"{b['success']:.1f}", f"{b['speed']:.1f}",
                      f"{last:,}", f"{e['success']:.1f}", f"{e['speed']:.1f}", f"{e['success'] - b['success']:+.1f}"])
-    return markdown_table(head, rows)
-
-
-def learning_table(groups: list[str], threshold: float = 75.0, late_from: int = 50_000,
-                   reference: str | None = None) -> str:
-    """How fast methods learn, from their runs' in-training evaluations: `groups` are "LABEL=EVAL_CSV,..."
-    (one eval.csv per training seed). Per run: the first evaluation step whose mean success reaches
-    `threshold` % ("-" if none did within its budget) and the mean success of the evaluations at or after
-    `late_from` decisions (each step weighted alike). Per group: how many seeds reached the threshold, and the
-    mean over seeds of the late success, with Welch's t interval against `reference` over the seed means
-    (stats.seed_t_interval; the in-training evaluations are few episodes each, 20-50 here, on seeds apart from
-    every held-out evaluation, so a run's value is noisy and the interval over seeds carries that noise)."""
-    from ..stats import seed_t_interval
-
-    parsed = []
-    for spec in groups:
-        label, sep, paths = spec.partition("=")
-        if not sep or not label or not paths:
-            raise ConfigError(f"--group {spec!r}: write LABEL=EVAL_CSV[,EVAL_CSV...], one run's eval.csv per training seed")
-        files = [x for x in paths.split(",") if x]
-        if not files:
-            raise ConfigError(f"--group {spec!r}: no eval.csv named; write LABEL=EVAL_CSV[,EVAL_CSV...]")
-        parsed.append((label, files))
-    labels = [label for label, _ in parsed]
-    every = [Path(f).resolve() for _, files in parsed for f in files]
-    if len(set(every)) != len(every):
-        raise ConfigError("--group: an eval.csv is named twice; each training run counts once, in one group")
-    if len(set(labels)) != len(labels):
-        raise ConfigError(f"--group labels repeat: {labels}; give each method its own label")
-    if reference is not None and reference not in labels:
-        raise ConfigError(f"--reference {reference!r}: not one of the groups {labels}")
-    runs = {}  # label -> [(run name, first step reaching the threshold or None, late mean success)]
-    for label, paths in parsed:
-        runs[label] = []
-        for path in paths:
-            means = read_eval(path).groupby("train_step")["success"].mean()
-            hit = means.index[means.values >= threshold]
-            tail = means[means.index >= late_from]
-            if tail.empty:
-                raise ConfigError(f"{path}: no in-training evaluation at or after {late_from:,} decisions; "
-                                  "lower --late-from or pass runs trained that far")
-            runs[label].append((_run_name(path), int(hit[0]) if len(hit) else None, float(tail.mean())))
-    rows = []
-    for label, found in runs.items():
-        rows += [[f"{label} ({name})", "-" if first is None else f"{first:,}", f"{value:.1f}", ""] for name, first, value in found]
-        diff = ""
-        if reference is not None and label != reference:
-            a, b = [v for *_, v in found], [v for *_, v in runs[reference]]
-            t = seed_t_interval([np.array([v]) for v in a], [np.array([v]) for v in b], paired=False)
-            diff = (f"{np.mean(a) - np.mean(b):+.1f}; t n/a (one seed a side: no spread)" if t is None
-                    else f"{t[0]:+.1f}; t [{t[1]:+.1f}, {t[2]:+.1f}]")
-        reached = sum(first is not None for _, first, _ in found)
-        rows.append([f"**{label}** ({reached} of {len(found)} seeds reached {threshold:g} %)", "",
-                     f"{np.mean([v for *_, v in found]):.1f}", diff])
-    head = ["run", f"first evaluation at >= {threshold:g} % success (decisions)", f"mean success from {late_from:,} (%)",
-            f"late success - {reference}"]
-    if reference is None:
-        head, rows = head[:-1], [r[:-1] for r in rows]
     return markdown_table(head, rows)
 
 

@@ -138,7 +138,8 @@ class Grid:
         return self
 
     def runs(self) -> list["Run"]:
-        """The grid's runs, scenario by scenario, recipe, seed, then method (the sweep's tie order: trainings with more decisions left start first, sweep.plan)."""
+        """The grid's runs, scenario by scenario, recipe, seed, then method (the sweep's tie order: trainings
+        with more decisions left start first, sweep.plan)."""
         return [Run(sc, m, seed, recipe, self) for sc in self.scenarios for recipe in self.recipes
                 for seed in self.seeds for m in self.methods]
 

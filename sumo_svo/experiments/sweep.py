@@ -11,8 +11,8 @@
   left first (longest first, by decisions as a stand-in for time: the minutes-long evaluations of
   finished and committed runs then fill the workers the trainings leave free, so the sweep ends sooner,
   though a finished run's numbers may come later), then the rest in the grid's order. A failed task is
-  retried once, then reported by name with its log, and stops nothing else; a training stopped by Ctrl-C with a checkpoint is reported as stopped
-  (the same command resumes it).
+  retried once, then reported by name with its log, and stops nothing else; a training stopped by Ctrl-C
+  with a checkpoint is reported as stopped (the same command resumes it).
 - Evaluation: `sumo-svo voi --reuse` of best.pt on `episodes` episodes from `eval_seed` (the same seeds
   for every run: paired) with the method's own training source (TrueSVO: `true` and `noise`, its value
   of information), into <run>/voi/; the task sends the CSVs' text back and <run>/eval-<episodes>.csv is
