@@ -49,14 +49,16 @@ def test_a_tiny_suite_trains_then_writes_every_table_and_figure(tmp_path, monkey
                 sources={"truesvo": ["recog:checkpoints/recog-{scenario}-sparse-full/best.pt"]})
     suite = Suite(grid, fig3_methods=["macad", "copo"], fig3_episodes=1, fig3_values=[0.0, 1.0],
                   figs45_variants={"full": "checkpoints/recog-{scenario}-sparse-full/best.pt"}, figs45_agents=[4],
-                  figs45_episodes=1, paper={"bottleneck": {"MACAD": [76.1, 24.1, 75.1]}}).validate()
+                  figs45_episodes=1, stage2_samples=1000, stage2_updates=6, stage2_set=["eval_every=3", "batch_size=16"],
+                  paper={"bottleneck": {"MACAD": [76.1, 24.1, 75.1]}}).validate()
     out = tmp_path / "out"
     with LocalPool(2) as pool:
         assert reproduce(suite, Commands(main, train_config_of), pool, out, train=True, resamples=100) == 0
     runs = out / "runs"
     for name in ("bottleneck-macad-tiny-s0/voi/eval-none.csv", "bottleneck-copo-tiny-s0/voi/eval-none.csv",
                  "bottleneck-truesvo-tiny-s0/voi/eval-true.csv", "bottleneck-truesvo-tiny-s0/voi/eval-noise.csv",
-                 "bottleneck-truesvo-tiny-s0/voi/eval-recog-recog-bottleneck-sparse-full.csv"):
+                 "bottleneck-truesvo-tiny-s0/voi/eval-recog-recog-bottleneck-full.csv",
+                 "recog-bottleneck-data/manifest.json", "recog-bottleneck-full/best.pt"):
         assert (runs / name).exists(), name
     for name in ("table1-bottleneck.md", "fig3-bottleneck.md", "fig3-bottleneck.png", "figs45-bottleneck.md",
                  "figs45-bottleneck.png", "README.md", "figs45/recog-curves-bottleneck.csv",
@@ -65,17 +67,18 @@ def test_a_tiny_suite_trains_then_writes_every_table_and_figure(tmp_path, monkey
     table = (out / "table1-bottleneck.md").read_text()
     for row in ("**MACAD**", "**CoPO**", "**TrueSVO**", "**Recog**", "**TrueSVO, neighbours noise**", "| MACAD | 76.1 |"):
         assert row in table, row
-    # The committed network learned another policy's behaviour (the sparse layout's TrueSVO), not this freshly
-    # trained one's: Table I and the figures' index say so, naming both.
-    # (the path its manifest records holds another policy since, which the note says)
-    assert ("Recog: its network checkpoints/recog-bottleneck-sparse-full/best.pt was trained on data of "
-            "checkpoints/bottleneck-truesvo-s0/best.pt as it was then (another file holds that path now) "
-            "(SHA-256 d808fc6daf4f)") in table
-    assert "not of the policy it serves here" in table
-    evaluated = runs / "bottleneck-truesvo-tiny-s0" / "best.pt"
-    assert f"`make recog-bottleneck DECISION={evaluated}`, then `sumo-svo keep runs/recog-bottleneck-full" in table
-    assert "Figs. 4-5, bottleneck: the network(s) ['full'] were trained on data of another decision policy" in \
-        (out / "README.md").read_text()
+    # With training, stage 2 is retrained too: the dataset comes from the TrueSVO run just trained, its
+    # network serves Table I's Recog row and Figs. 4-5, so neither carries the other-policy note.
+    from sumo_svo.checkpoint import read_manifest, sha256
+
+    decision = runs / "bottleneck-truesvo-tiny-s0" / "best.pt"
+    network = runs / "recog-bottleneck-full" / "best.pt"
+    assert read_manifest(network)["decision"]["sha256"] == sha256(decision)
+    recog_csv = runs / "bottleneck-truesvo-tiny-s0" / "voi" / "eval-recog-recog-bottleneck-full.csv"
+    assert read_metadata(recog_csv)["neighbour_svo_sha256"] == sha256(network)
+    assert read_metadata(out / "figs45" / "recog-curves-bottleneck.csv")["recog_same_decision_policy"] == {"full": True}
+    assert "not of the policy it serves here" not in table
+    assert "another decision policy" not in (out / "README.md").read_text()
     # CoPO is evaluated with the coordination factor it learned, and Fig. 3 gives every agent the shared value.
     learned = json.loads((runs / "bottleneck-copo-tiny-s0" / "best.json").read_text())["ego_input"]
     assert read_metadata(runs / "bottleneck-copo-tiny-s0" / "voi" / "eval-none.csv")["ego_input"] == learned
@@ -98,12 +101,8 @@ def test_a_tiny_suite_trains_then_writes_every_table_and_figure(tmp_path, monkey
     assert (runs / "seeds-bottleneck-tiny.md").exists()  # the over-seeds table of the suite's grid, in the runs folder
 
     # Recog's CSVs record the network file's SHA-256, and an evaluation is reused only for that file: a CSV
-    # that names another network at the same path is evaluated again, and only that one.
-    from sumo_svo.checkpoint import sha256
-
-    recog_csv = runs / "bottleneck-truesvo-tiny-s0" / "voi" / "eval-recog-recog-bottleneck-sparse-full.csv"
-    network = ROOT / "checkpoints" / "recog-bottleneck-sparse-full" / "best.pt"
-    assert read_metadata(recog_csv)["neighbour_svo_sha256"] == sha256(network)
+    # that names another network at the same path is evaluated again, and only that one (the runs folder
+    # holds the networks stage 2 trained, so a pass without training uses them, not the committed ones).
     lines = recog_csv.read_text().splitlines(keepends=True)
     meta = read_metadata(recog_csv)
     meta["neighbour_svo_sha256"] = "0" * 64
@@ -131,3 +130,55 @@ def test_the_recog_provenance_note_only_when_the_network_learned_another_policy(
         assert (note is not None) == noted, note
     assert "trained on data of runs/a/best.pt (SHA-256 aaaaaaaaaaaa)" in note and "make recog-merge DECISION=runs/a/best.pt" in note
     assert recognition_provenance("Recog", tmp_path / "gone.pt", csv, "merge") is None  # no manifest to tell by
+
+
+def test_the_suite_finds_its_recognition_networks_where_this_run_of_it_made_them(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    grid = Grid(methods=["truesvo"], scenarios=["bottleneck", "merge"], seeds=[0],
+                sources={"truesvo": ["noise", "recog:nets/recog-{scenario}-full/best.pt",
+                                     "recog-mean:nets/recog-{scenario}-full/best.pt", "recog:other/best.pt"]})
+    suite = Suite(grid, fig3_methods=[], figs45_variants={"full": "nets/recog-{scenario}-full/best.pt",
+                                                          "wo-map": "nets/recog-{scenario}-wo-map/best.pt"}).validate()
+    runs = Path("runs")
+    trained = suite.with_networks(runs, train=True)  # stage 2 will train them under runs/
+    assert trained.figs45_variants == {"full": "runs/recog-{scenario}-full/best.pt",
+                                       "wo-map": "runs/recog-{scenario}-wo-map/best.pt"}
+    assert trained.table1.sources["truesvo"] == ["noise", "recog:runs/recog-{scenario}-full/best.pt",
+                                                 "recog-mean:runs/recog-{scenario}-full/best.pt", "recog:other/best.pt"]
+    assert suite.figs45_variants["full"] == "nets/recog-{scenario}-full/best.pt"  # the suite itself is unchanged
+    # Without training: a runs folder's networks only where every scenario has them, else the suite's own.
+    assert suite.with_networks(runs, train=False).figs45_variants == suite.figs45_variants
+    for name in ("recog-bottleneck-full", "recog-merge-full", "recog-bottleneck-wo-map"):
+        (runs / name).mkdir(parents=True)
+        (runs / name / "best.pt").write_bytes(b"net")
+    found = suite.with_networks(runs, train=False)
+    assert found.figs45_variants == {"full": "runs/recog-{scenario}-full/best.pt",
+                                     "wo-map": "nets/recog-{scenario}-wo-map/best.pt"}
+    bad = Suite(grid, fig3_methods=[], figs45_variants={"mine": "nets/x.pt"}).validate()
+    bad.with_networks(runs, train=False)  # any label serves committed networks
+    with pytest.raises(ConfigError, match="each label is the variant to train"):
+        bad.with_networks(runs, train=True)
+
+
+def test_table_one_notes_a_recog_row_whose_network_learned_another_policy(tmp_path):
+    from sumo_svo.experiments.reproduce import table1_groups
+
+    network = tmp_path / "recog-bottleneck-full" / "best.pt"
+    network.parent.mkdir()
+    network.write_bytes(b"net")
+    (network.parent / "best.json").write_text(json.dumps({"kind": "recognition", "decision": {
+        "path": "runs/old/best.pt", "sha256": "a" * 64}}))
+    grid = Grid(methods=["truesvo"], scenarios=["bottleneck"], seeds=[0, 1], sources={"truesvo": [f"recog:{network}"]})
+    suite = Suite(grid, fig3_methods=[]).validate()
+    runs = tmp_path / "runs"
+    for seed in (0, 1):
+        voi = runs / grid.runs()[seed].name / "voi"
+        voi.mkdir(parents=True)
+        for source in ("true", "noise", "recog-recog-bottleneck-full"):
+            (voi / f"eval-{source}.csv").write_text("# " + json.dumps({"checkpoint": f"runs/s{seed}/best.pt",
+                                                                       "checkpoint_sha256": "b" * 64}) + "\nepisode\n0\n")
+    groups, notes = table1_groups(suite, "bottleneck", runs)
+    assert list(groups) == ["TrueSVO", "TrueSVO, neighbours noise", "Recog"] and len(groups["Recog"]) == 2
+    assert len(notes) == 1 and notes[0].startswith(f"Recog: its network {network} was trained on data of runs/old/best.pt")
+    assert "not of the policy it serves here, runs/s0/best.pt" in notes[0]
+    assert "`make recog-bottleneck DECISION=runs/s0/best.pt`" in notes[0]

@@ -9,6 +9,7 @@ The suite is a TOML file (grids/reproduce.toml):
     [fig3]          methods, the training seed whose best.pt is drawn, episodes per shared SVO, values
     [figs45]        the decision method and seed, the recognition variants {label = path with {scenario}},
                     agent counts, episodes
+    [stage2]        with `train`: samples, updates, set (train-recog overrides) of the retrained networks
     [paper]         the paper's Table I, quoted: <scenario>.<label> = [success, crash, speed]
 
 Phases, each through the pool (local processes or Ray), each resumable (evaluations are reused when their
@@ -16,6 +17,10 @@ CSVs already hold them):
 1. the sweep of [table1] into <out>/runs, or the `runs` folder given (committed runs of the same recipe are
    evaluated, not trained; with `train`, every run is trained there first, committed ones ignored; the run
    folders of an earlier sweep given as `runs` are used as they are, their evaluations reused);
+   With `train`, stage 2 follows: the recognition dataset collected from the [figs45] decision run just
+   trained and each [figs45] variant trained on it (runs/recog-<scenario>-{data,<variant>}), then the sweep
+   once more, which reuses every evaluation and adds the Recog rows with these networks (without `train`,
+   the networks of a `runs` folder that holds them for every scenario, else the committed ones);
 2. Fig. 3: `sumo-svo shared-svo` of each [fig3] method's run, and Figs. 4-5: `sumo-svo recog-curves` of the
    [figs45] decision run with every variant;
 3. the tables and figures from the CSVs: <out>/table1-<scenario>.md, fig3-<scenario>.{md,png},
@@ -23,7 +28,7 @@ CSVs already hold them):
    and <out>/README.md listing them with what ran.
 
 `quick` shrinks everything to a smoke run of a few minutes (one scenario and seed, 4 episodes, 3 shared
-SVOs, 2 recognition episodes; with `train`, 300-decision trainings).
+SVOs, 2 recognition episodes; with `train`, 300-decision trainings and a 3,000-sample, 40-update stage 2).
 """
 from __future__ import annotations
 
@@ -35,7 +40,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import ConfigError
-from ..pool import Pool, Task
+from ..pool import Pool, Task, TaskStopped
 from .grid import QUICK_SET, Grid, Run, load_toml, missing_networks, run_sources
 from .sweep import STOPPED, Commands, _cli, _rel, _say, run_sweep
 
@@ -59,18 +64,25 @@ class Suite:
     figs45_episode_seed: int = 20_000
     """Episode k of the recognition curves uses this + k: past the seeds 0-289 the recognition datasets
     were collected on, so the curves never score a network on its own training episodes."""
+    stage2_samples: int = 800_000
+    """With `train`: the recognition dataset collected from the [figs45] decision run (the authors' size)."""
+    stage2_updates: int = 150_000
+    """With `train`: the budget of each recognition variant (the authors' about 150,000; early stop on the
+    validation error)."""
+    stage2_set: list[str] = field(default_factory=list)
+    """With `train`: `train-recog --set` overrides (RecognitionTrainConfig fields), e.g. eval_every=1000."""
     paper: dict[str, dict[str, list[float]]] = field(default_factory=dict)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Suite":
         data = load_toml(path, "suite file")
-        unknown = sorted(set(data) - {"table1", "fig3", "figs45", "paper"})
+        unknown = sorted(set(data) - {"table1", "fig3", "figs45", "stage2", "paper"})
         if unknown:
-            raise ConfigError(f"suite file {path}: unknown sections {unknown}; known: table1, fig3, figs45, paper")
+            raise ConfigError(f"suite file {path}: unknown sections {unknown}; known: table1, fig3, figs45, stage2, paper")
         grid = Grid.from_dict(data.get("table1", {}), f"{path} [table1]")
         grid.name = "table1"  # its over-seeds tables: <runs>/seeds-table1-<scenario>.md
         suite = cls(grid, paper=data.get("paper", {}))
-        for section, prefix in (("fig3", "fig3_"), ("figs45", "figs45_")):
+        for section, prefix in (("fig3", "fig3_"), ("figs45", "figs45_"), ("stage2", "stage2_")):
             for key, value in data.get(section, {}).items():
                 if not hasattr(suite, prefix + key):
                     raise ConfigError(f"suite file {path}: [{section}] has no key {key!r}")
@@ -87,7 +99,32 @@ class Suite:
                 raise ConfigError(f"{key} {getattr(self, key)}: not one of [table1] seeds {self.table1.seeds}")
         if self.fig3_episodes < 1 or self.figs45_episodes < 1:
             raise ConfigError("fig3.episodes and figs45.episodes must be >= 1")
+        if self.stage2_samples < 1 or self.stage2_updates < 1:
+            raise ConfigError("stage2.samples and stage2.updates must be >= 1")
         return self
+
+    def with_networks(self, runs: Path, train: bool) -> "Suite":
+        """The suite with its recognition networks where this run of it finds them: with `train`, under `runs`
+        (stage 2 retrained on the decision run trained there: runs/recog-<scenario>-<variant>/best.pt); without,
+        there too when every scenario has them (the runs folder of an earlier `--train`), else the [figs45]
+        paths (the committed networks). Table I's sources that name a variant's network follow it."""
+        from ..config import RECOGNITION_VARIANTS as VARIANTS
+
+        moved = {}
+        for label, template in self.figs45_variants.items():
+            if train and label not in VARIANTS:
+                raise ConfigError(f"[figs45.variants] {label!r}: with train, each label is the variant to train "
+                                  f"(one of {list(VARIANTS)})")
+            trained = str(runs / f"recog-{{scenario}}-{label}" / "best.pt")
+            names = [Path(sc).name for sc in self.table1.scenarios]
+            if train or all(Path(trained.format(scenario=n)).exists() for n in names):
+                moved[template] = trained
+        if not moved:
+            return self
+        sources = {m: [f"{s.partition(':')[0]}:{moved[s.partition(':')[2]]}" if s.partition(':')[2] in moved else s
+                       for s in specs] for m, specs in self.table1.sources.items()}
+        return dataclasses.replace(self, table1=dataclasses.replace(self.table1, sources=sources),
+                                   figs45_variants={k: moved.get(v, v) for k, v in self.figs45_variants.items()})
 
     def quick(self, train: bool) -> "Suite":
         """The smoke version: the first scenario and seed, tiny evaluations (and trainings)."""
@@ -98,7 +135,8 @@ class Suite:
             grid.recipes = {"quick": [*next(iter(g.recipes.values())), *QUICK_SET]}
             grid.steps = 300
         return dataclasses.replace(self, table1=grid, fig3_seed=grid.seeds[0], fig3_episodes=2, fig3_values=[0.0, 0.5, 1.0],
-                                   figs45_seed=grid.seeds[0], figs45_agents=[8, 20], figs45_episodes=2)
+                                   figs45_seed=grid.seeds[0], figs45_agents=[8, 20], figs45_episodes=2,
+                                   stage2_samples=3_000, stage2_updates=40, stage2_set=["eval_every=20"])
 
 
 def _run(suite: Suite, scenario: str, method: str, seed: int) -> Run:
@@ -114,10 +152,58 @@ def best_checkpoint(run: Run, runs: Path, checkpoints: Path | None) -> Path | No
 
 
 def cli_task(main: Callable[[list[str]], int], argv: list[str], cwd: str) -> None:
-    """Pool task: one `sumo-svo ...` command in this worker."""
+    """Pool task: one `sumo-svo ...` command in this worker (exit 130: stopped with its state saved)."""
     rc = _cli(main, argv, cwd)
+    if rc == STOPPED:
+        raise TaskStopped(f"sumo-svo {argv[0]} stopped with its state saved (exit 130); the same command resumes it")
     if rc != 0:
         raise RuntimeError(f"sumo-svo {argv[0]} exited with status {rc}")
+
+
+def stage2_tasks(suite: Suite, commands: Commands, out: Path, runs: Path) -> tuple[list[Task], dict[str, list[Task]], list[str]]:
+    """Phase 1b, with `train`: stage 2 on the [figs45] decision run of each scenario trained under `runs`: the
+    dataset (`collect`, into runs/recog-<scenario>-data), then each variant's network (`train-recog`, into
+    runs/recog-<scenario>-<variant>, where `Suite.with_networks` points the suite), both resumable. Returns
+    the first tasks, the trainings that follow each collection, and notes on what could not start."""
+    cwd, tasks, follow_ups, notes = os.getcwd(), [], {}, []
+    for scenario in suite.table1.scenarios:
+        name = Path(scenario).name
+        run = _run(suite, scenario, suite.figs45_method, suite.figs45_seed)
+        decision = runs / run.name / "best.pt"
+        if not decision.exists():
+            notes.append(f"stage 2, {name}: no {run.name} trained to collect from (see its log)")
+            continue
+        data = runs / f"recog-{name}-data"
+        # the checkpoint carries its environment (layout, horizon, ...); collect varies the agent count itself
+        argv = ["collect", "--checkpoint", str(decision), "--scenario", scenario, "--samples", str(suite.stage2_samples),
+                "--workers", "1", "--out", str(data), "--quiet"]
+        collect = Task(f"stage2 {name} dataset", cli_task, (commands.main, argv, cwd), log=str(out / "logs" / f"stage2-{name}.log"))
+        tasks.append(collect)
+        follow_ups[collect.name] = []
+        for label in suite.figs45_variants:
+            argv = ["train-recog", "--data", str(data), "--variant", label, "--updates", str(suite.stage2_updates),
+                    "--seed", str(suite.figs45_seed), "--out", str(runs / f"recog-{name}-{label}"), "--resume", "--quiet",
+                    *[x for s in suite.stage2_set for x in ("--set", s)]]
+            follow_ups[collect.name].append(Task(f"stage2 {name} {label}", cli_task, (commands.main, argv, cwd),
+                                                 log=str(out / "logs" / f"stage2-{name}-{label}.log")))
+    return tasks, follow_ups, notes
+
+
+def _run_tasks(pool: Pool, tasks: list[Task], notes: list[str],
+               follow_ups: dict[str, list[Task]] | None = None) -> tuple[bool, int]:
+    """Run `tasks` (and the follow-ups of each that succeeds) on `pool`, a note for each failure; returns
+    (whether none stopped on request, how many failed)."""
+    stopped, failed = False, 0
+    for outcome in pool.run(tasks, (lambda o: follow_ups.get(o.task.name, [])) if follow_ups else None):
+        if outcome.status == "stopped":
+            _say(f"{outcome.task.name}: stopped; the same command resumes it")
+            stopped = True
+            continue
+        _say(f"{outcome.task.name}: {'done' if outcome.ok else 'FAILED, see ' + str(outcome.task.log)}")
+        if not outcome.ok:
+            failed += 1
+            notes.append(f"{outcome.task.name}: failed ({outcome.error.strip().splitlines()[-1] if outcome.error.strip() else 'no message'})")
+    return not stopped, failed
 
 
 def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkpoints: Path | None) -> tuple[list[Task], list[str]]:
@@ -309,6 +395,7 @@ def reproduce(suite: Suite, commands: Commands, pool: Pool, out: str | Path, che
     and its evaluations reused where they hold exactly Table I's (the same checkpoint, episodes and seeds)."""
     out = Path(out)
     runs = Path(runs) if runs is not None else out / "runs"
+    suite = suite.with_networks(runs, train)
     suite.table1.train = train
     ckpts = None if (train or checkpoints is None) else Path(checkpoints).resolve()
     _say(f"reproduce: table I ({'training first' if train else 'from ' + str(checkpoints)}) into {runs}")
@@ -316,20 +403,24 @@ def reproduce(suite: Suite, commands: Commands, pool: Pool, out: str | Path, che
     if status == STOPPED:  # a stop request (Ctrl-C, SIGTERM) during Table I: start no figure work
         _say("reproduce: stopped during Table I; run the same command again to resume")
         return status
-    tasks, notes = figure_tasks(suite, commands, out, runs.resolve(), ckpts)
-    failed, stopped = [], []
-    for outcome in pool.run(tasks):
-        if outcome.status == "stopped":
-            _say(f"{outcome.task.name}: stopped; the same command resumes it")
-            stopped.append(outcome.task.name)
-            continue
-        _say(f"{outcome.task.name}: {'done' if outcome.ok else 'FAILED, see ' + str(outcome.task.log)}")
-        if not outcome.ok:
-            failed.append(outcome.task.name)
-            notes.append(f"{outcome.task.name}: failed ({outcome.error.strip().splitlines()[-1] if outcome.error.strip() else 'no message'})")
-    if stopped:
-        _say(f"reproduce: {len(stopped)} figure task(s) stopped; run the same command again to resume")
+    notes, failed = [], 0
+    if train and suite.figs45_variants:  # stage 2 on the decision run just trained, then the Recog rows with it
+        tasks, follow_ups, notes = stage2_tasks(suite, commands, out, runs.resolve())
+        finished, failed = _run_tasks(pool, tasks, notes, follow_ups)
+        if not finished:
+            _say("reproduce: stopped during stage 2; run the same command again to resume")
+            return STOPPED
+        status = run_sweep(suite.table1, commands, pool, runs, out / "no-committed-runs", resamples)
+        if status == STOPPED:
+            _say("reproduce: stopped during Table I's Recog rows; run the same command again to resume")
+            return status
+    tasks, figure_notes = figure_tasks(suite, commands, out, runs.resolve(), ckpts)
+    notes += figure_notes
+    finished, failed_figures = _run_tasks(pool, tasks, notes)
+    if not finished:
+        _say("reproduce: figure task(s) stopped; run the same command again to resume")
         return STOPPED
+    failed += failed_figures
     written = write_outputs(suite, out, runs, notes, resamples)
     _say(f"reproduce: {len(written)} tables and figures, listed in {out / 'README.md'}")
     return 1 if failed else status
@@ -344,6 +435,10 @@ def print_plan(suite: Suite, out: Path, train: bool, file=None, runs: Path | Non
           file=file)
     print(f"figs 4-5: {suite.figs45_method} seed {suite.figs45_seed}, variants {list(suite.figs45_variants)}, "
           f"agents {suite.figs45_agents}, {suite.figs45_episodes} episodes", file=file)
+    if train and suite.figs45_variants:
+        print(f"stage 2 (trained first): {suite.stage2_samples:,} samples collected from {suite.figs45_method} seed "
+              f"{suite.figs45_seed} of each scenario, then {list(suite.figs45_variants)} for up to {suite.stage2_updates:,} "
+              "updates each; Table I's Recog rows and Figs. 4-5 use these networks", file=file)
 
 
 def print_status(suite: Suite, commands: Commands, out: Path, checkpoints: str | Path | None, train: bool,
@@ -356,10 +451,13 @@ def print_status(suite: Suite, commands: Commands, out: Path, checkpoints: str |
     out = Path(out)
     runs = Path(runs) if runs is not None else out / "runs"
     ckpts = None if (train or checkpoints is None) else Path(checkpoints).resolve()
+    suite = suite.with_networks(runs, train)
     table1 = dataclasses.replace(suite.table1, train=train)
     print("\nTable I's runs:\n\n" + status_table(grid_status(table1, runs, ckpts or out / "no-committed-runs",
                                                                commands.train_config)), file=file)
     tasks, notes = figure_tasks(suite, commands, out, runs.resolve(), ckpts)
+    if train:  # what stage 2 will train is not missing
+        notes = [n for n in notes if "recognition networks missing" not in n]
     print(f"\nFigures: {len(tasks)} task(s) ready: " + (", ".join(t.name for t in tasks) or "none"), file=file)
     for note in notes:
         print(f"- {note}", file=file)
