@@ -804,7 +804,8 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--suite", default="grids/reproduce.toml", help="the suite file (sumo_svo/experiments/reproduce.py)")
     p.add_argument("--out", help="output folder (default out/reproduce, out/reproduce-quick with --quick)")
     p.add_argument("--quick", action="store_true", help="a smoke run of a few minutes: one scenario and seed, tiny evaluations")
-    p.add_argument("--train", action="store_true", help="train every run first (into OUT/runs; committed runs ignored)")
+    p.add_argument("--train", action="store_true", help="train every run first (into OUT/runs; committed runs ignored), then stage 2 on the "
+                   "[figs45] run just trained (the recognition dataset and each variant, OUT/runs/recog-*)")
     p.add_argument("--scenarios", nargs="+", help="only these scenarios")
     p.add_argument("--methods", nargs="+", help="only these methods")
     p.add_argument("--checkpoints", default="checkpoints", help="the committed runs evaluated without --train")
@@ -849,6 +850,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     if args.methods:
         suite.fig3_methods = [m for m in suite.fig3_methods if m in args.methods]
         suite.table1.sources = {m: v for m, v in suite.table1.sources.items() if m in args.methods}
+        if suite.figs45_method not in args.methods:  # Figs. 4-5 (and stage 2) are not in this part of the suite
+            suite.figs45_variants = {}
     if args.quick:
         suite = suite.quick(args.train)
         if args.resamples == 10_000:

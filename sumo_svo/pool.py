@@ -163,6 +163,9 @@ class Pool:
             raise ConfigError(f"--workers/--jobs {workers}: need at least 1")
         self.workers = workers
         self._signals: _Signals | None = None  # while `run` runs
+        self.stop_requested = False
+        """A stop signal came during a `run` of this pool (it stays set): a caller that runs phases one after
+        another starts no further phase, even when every task of the stopped one ended done."""
 
     # backend
     def _start(self, task: Task) -> None:
@@ -214,7 +217,7 @@ class Pool:
         def take_signals() -> None:
             nonlocal stopping
             if sig.requested is not None and not stopping:
-                stopping = True
+                stopping = self.stop_requested = True
                 name = "terminated" if sig.requested == signal.SIGTERM else "interrupted"
                 print(f"[pool] {name}: starting nothing new, waiting for the {running} running task(s) to stop "
                       "(Ctrl-C again abandons them)", file=sys.stderr, flush=True)

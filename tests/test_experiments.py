@@ -125,6 +125,16 @@ def test_sigterm_to_the_caller_stops_the_local_workers_after_they_save(tmp_path)
                 _time.sleep(0.2)
     assert seen == [("quick", "done"), ("long", "stopped")]
 
+    # A stop whose running tasks all end done still counts: the pool remembers it, so a caller that runs
+    # phases one after another (reproduce) starts no next phase.
+    with LocalPool(1) as pool:
+        seen = []
+        for o in pool.run([Task("quick", math.sqrt, (4.0,)), Task("never", math.sqrt, (1.0,))]):
+            seen.append((o.task.name, o.status))
+            os.kill(os.getpid(), signal.SIGTERM)
+            _time.sleep(0.2)
+        assert seen == [("quick", "done")] and pool.stop_requested
+
 
 def interrupted_saving_task(folder: str) -> None:
     """A pool task shaped like a training under Ray: a cancel arrives as KeyboardInterrupt (raised between

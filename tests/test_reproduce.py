@@ -1,6 +1,7 @@
-"""`sumo-svo reproduce` (`make reproduce`): the suite file, and a whole tiny suite (training first) that writes
-every expected CSV, table and figure, CoPO's evaluations drawing its learned coordination factor and Fig. 3
-setting it to the shared value."""
+"""`sumo-svo reproduce` (`make reproduce`): the suite file, and a whole tiny suite (training first, stage 2
+too) that writes every expected CSV, table and figure, CoPO's evaluations drawing its learned coordination
+factor and Fig. 3 setting it to the shared value; where the suite finds its recognition networks, and how it
+tells a stage 2 that cannot start."""
 from __future__ import annotations
 
 import json
@@ -132,7 +133,18 @@ def test_the_recog_provenance_note_only_when_the_network_learned_another_policy(
     assert recognition_provenance("Recog", tmp_path / "gone.pt", csv, "merge") is None  # no manifest to tell by
 
 
+def _recognition_run(folder: Path, decision_sha: str, done: int, budget: int = 10) -> None:
+    """A recognition run folder as train-recog leaves it: best.pt/json naming the decision, at `done` updates."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "best.pt").write_bytes(b"net")
+    (folder / "best.json").write_text(json.dumps({"kind": "recognition", "decision": {"sha256": decision_sha}}))
+    (folder / "config.json").write_text(json.dumps({"updates": budget, "patience": 8}))
+    (folder / "train.csv").write_text("updates,val_mae\n" + "".join(f"{u},{1 - u / 100}\n" for u in range(5, done + 1, 5)))
+
+
 def test_the_suite_finds_its_recognition_networks_where_this_run_of_it_made_them(tmp_path, monkeypatch):
+    from sumo_svo.checkpoint import sha256
+
     monkeypatch.chdir(tmp_path)
     grid = Grid(methods=["truesvo"], scenarios=["bottleneck", "merge"], seeds=[0],
                 sources={"truesvo": ["noise", "recog:nets/recog-{scenario}-full/best.pt",
@@ -145,12 +157,25 @@ def test_the_suite_finds_its_recognition_networks_where_this_run_of_it_made_them
                                        "wo-map": "runs/recog-{scenario}-wo-map/best.pt"}
     assert trained.table1.sources["truesvo"] == ["noise", "recog:runs/recog-{scenario}-full/best.pt",
                                                  "recog-mean:runs/recog-{scenario}-full/best.pt", "recog:other/best.pt"]
+    assert trained.trained_sources(runs) == {"recog:runs/recog-{scenario}-full/best.pt",
+                                             "recog-mean:runs/recog-{scenario}-full/best.pt"}
     assert suite.figs45_variants["full"] == "nets/recog-{scenario}-full/best.pt"  # the suite itself is unchanged
-    # Without training: a runs folder's networks only where every scenario has them, else the suite's own.
+
+    # Without training: a runs folder's network only where every scenario has a finished one trained on the
+    # data of the decision checkpoint this pass evaluates; else the suite's own (the committed ones).
     assert suite.with_networks(runs, train=False).figs45_variants == suite.figs45_variants
-    for name in ("recog-bottleneck-full", "recog-merge-full", "recog-bottleneck-wo-map"):
-        (runs / name).mkdir(parents=True)
-        (runs / name / "best.pt").write_bytes(b"net")
+    decisions = {}
+    for sc in ("bottleneck", "merge"):
+        d = runs / f"{sc}-truesvo-s0"
+        d.mkdir(parents=True)
+        (d / "best.pt").write_bytes(sc.encode())
+        decisions[sc] = sha256(d / "best.pt")
+    _recognition_run(runs / "recog-bottleneck-full", decisions["bottleneck"], done=10)
+    _recognition_run(runs / "recog-merge-full", decisions["merge"], done=5)  # half-way (a stopped --train)
+    _recognition_run(runs / "recog-bottleneck-wo-map", decisions["bottleneck"], done=10)
+    _recognition_run(runs / "recog-merge-wo-map", "0" * 64, done=10)  # another policy's data (a --quick one)
+    assert suite.with_networks(runs, train=False).figs45_variants == suite.figs45_variants
+    _recognition_run(runs / "recog-merge-full", decisions["merge"], done=10)
     found = suite.with_networks(runs, train=False)
     assert found.figs45_variants == {"full": "runs/recog-{scenario}-full/best.pt",
                                      "wo-map": "nets/recog-{scenario}-wo-map/best.pt"}
@@ -158,6 +183,48 @@ def test_the_suite_finds_its_recognition_networks_where_this_run_of_it_made_them
     bad.with_networks(runs, train=False)  # any label serves committed networks
     with pytest.raises(ConfigError, match="each label is the variant to train"):
         bad.with_networks(runs, train=True)
+    with pytest.raises(ConfigError, match=r"\[stage2\] set \['eval_evry=3'\]"):
+        Suite(grid, fig3_methods=[], stage2_set=["eval_evry=3"]).validate()
+
+
+def test_stage_two_waits_for_a_finished_decision_run_and_refuses_another_policys_data(tmp_path, monkeypatch):
+    from sumo_svo.experiments.reproduce import Stage2, stage2_tasks
+
+    monkeypatch.chdir(tmp_path)
+    grid = Grid(methods=["truesvo"], scenarios=["bottleneck"], seeds=[0])
+    suite = Suite(grid, fig3_methods=[], figs45_variants={"full": "n/full.pt", "wo-map": "n/wo-map.pt"},
+                  stage2_samples=100).validate()
+    runs = Path("runs")
+    decision = runs / "bottleneck-truesvo-s0"
+    decision.mkdir(parents=True)
+    (decision / "config.json").write_text(json.dumps({"total_steps": 60}))
+    (decision / "best.pt").write_bytes(b"policy")
+    commands = Commands(main, train_config_of)
+    tasks, _, blocked = stage2_tasks(suite, commands, tmp_path / "out", runs)
+    assert not tasks and "a decision run without final.pt" in blocked[0]  # best.pt mid-training is no policy to learn
+    (decision / "final.pt").write_bytes(b"policy")
+    (decision / "final.json").write_text(json.dumps({"step": 60}))
+    tasks, follow_ups, blocked = stage2_tasks(suite, commands, tmp_path / "out", runs)
+    assert not blocked and [t.name for t in tasks] == ["stage2 bottleneck dataset"]
+    assert [t.name for t in follow_ups["stage2 bottleneck dataset"]] == ["stage2 bottleneck full", "stage2 bottleneck wo-map"]
+    # A finished dataset is not collected again, and a finished network not trained again.
+    from sumo_svo.checkpoint import sha256
+
+    data = runs / "recog-bottleneck-data"
+    data.mkdir()
+    sha = sha256(decision / "best.pt")
+    (data / "settings.json").write_text(json.dumps({"decision": {"sha256": sha}}))
+    (data / "manifest.json").write_text(json.dumps({"complete": True, "samples": 100}))
+    _recognition_run(runs / "recog-bottleneck-full", sha, done=10)
+    tasks, follow_ups, blocked = stage2_tasks(suite, commands, tmp_path / "out", runs)
+    assert [t.name for t in tasks] == ["stage2 bottleneck wo-map"] and not follow_ups and not blocked
+    assert Stage2.of(suite, "bottleneck", runs).progress == {"dataset": "complete", "full": "finished",
+                                                             "wo-map": "not started"}
+    # The decision run trained again since (another best.pt): its old dataset is refused, with what to delete.
+    (decision / "best.pt").write_bytes(b"another policy")
+    tasks, _, blocked = stage2_tasks(suite, commands, tmp_path / "out", runs)
+    assert not tasks and "was collected from another runs/bottleneck-truesvo-s0/best.pt" in blocked[0]
+    assert "delete runs/recog-bottleneck-* to collect from this one" in blocked[0]
 
 
 def test_table_one_notes_a_recog_row_whose_network_learned_another_policy(tmp_path):

@@ -71,6 +71,8 @@ class Suite:
     validation error)."""
     stage2_set: list[str] = field(default_factory=list)
     """With `train`: `train-recog --set` overrides (RecognitionTrainConfig fields), e.g. eval_every=1000."""
+    stage2_seed: int = 0
+    """With `train`: the recognition trainings' seed (`make recog`'s)."""
     paper: dict[str, dict[str, list[float]]] = field(default_factory=dict)
 
     @classmethod
@@ -91,7 +93,7 @@ class Suite:
 
     def validate(self) -> "Suite":
         self.table1 = self.table1.validate()
-        for m in [*self.fig3_methods, self.figs45_method]:
+        for m in [*self.fig3_methods, *([self.figs45_method] if self.figs45_variants else [])]:
             if m not in self.table1.methods:
                 raise ConfigError(f"fig3/figs45 method {m!r}: not one of [table1] methods {self.table1.methods}")
         for key in ("fig3_seed", "figs45_seed"):
@@ -101,13 +103,20 @@ class Suite:
             raise ConfigError("fig3.episodes and figs45.episodes must be >= 1")
         if self.stage2_samples < 1 or self.stage2_updates < 1:
             raise ConfigError("stage2.samples and stage2.updates must be >= 1")
+        from ..config import RecognitionTrainConfig, apply_overrides
+
+        try:  # a typo fails here, not at the first train-recog after a day of Table I
+            apply_overrides(RecognitionTrainConfig(), list(self.stage2_set)).validate()
+        except ConfigError as exc:
+            raise ConfigError(f"[stage2] set {self.stage2_set}: {exc}") from None
         return self
 
-    def with_networks(self, runs: Path, train: bool) -> "Suite":
+    def with_networks(self, runs: Path, train: bool, checkpoints: Path | None = None) -> "Suite":
         """The suite with its recognition networks where this run of it finds them: with `train`, under `runs`
         (stage 2 retrained on the decision run trained there: runs/recog-<scenario>-<variant>/best.pt); without,
-        there too when every scenario has them (the runs folder of an earlier `--train`), else the [figs45]
-        paths (the committed networks). Table I's sources that name a variant's network follow it."""
+        there too where every scenario has a finished one trained on the data of the [figs45] checkpoint this
+        pass evaluates (the runs folder of an earlier `--train`), else the [figs45] paths (the committed
+        networks). Table I's sources that name a variant's network follow it."""
         from ..config import RECOGNITION_VARIANTS as VARIANTS
 
         moved = {}
@@ -116,8 +125,9 @@ class Suite:
                 raise ConfigError(f"[figs45.variants] {label!r}: with train, each label is the variant to train "
                                   f"(one of {list(VARIANTS)})")
             trained = str(runs / f"recog-{{scenario}}-{label}" / "best.pt")
-            names = [Path(sc).name for sc in self.table1.scenarios]
-            if train or all(Path(trained.format(scenario=n)).exists() for n in names):
+            if train or all(_serves(Path(trained.format(scenario=Path(sc).name)),
+                                    best_checkpoint(_run(self, sc, self.figs45_method, self.figs45_seed), runs, checkpoints))
+                            for sc in self.table1.scenarios):
                 moved[template] = trained
         if not moved:
             return self
@@ -125,6 +135,11 @@ class Suite:
                        for s in specs] for m, specs in self.table1.sources.items()}
         return dataclasses.replace(self, table1=dataclasses.replace(self.table1, sources=sources),
                                    figs45_variants={k: moved.get(v, v) for k, v in self.figs45_variants.items()})
+
+    def trained_sources(self, runs: Path) -> set[str]:
+        """Table I's sources (templates) that name a network stage 2 trains under `runs`."""
+        prefix = str(runs / "recog-{scenario}-")
+        return {s for specs in self.table1.sources.values() for s in specs if s.partition(":")[2].startswith(prefix)}
 
     def quick(self, train: bool) -> "Suite":
         """The smoke version: the first scenario and seed, tiny evaluations (and trainings)."""
@@ -160,33 +175,101 @@ def cli_task(main: Callable[[list[str]], int], argv: list[str], cwd: str) -> Non
         raise RuntimeError(f"sumo-svo {argv[0]} exited with status {rc}")
 
 
+def _serves(network: Path, decision: Path | None) -> bool:
+    """Whether `network` is a finished recognition run trained on data of the checkpoint `decision`."""
+    from ..checkpoint import sha256
+    from .keep import read_json, unfinished
+
+    if decision is None or not network.is_file() or unfinished(network.parent) is not None:
+        return False
+    return (read_json(network.with_suffix(".json")).get("decision") or {}).get("sha256") == sha256(decision)
+
+
+@dataclass
+class Stage2:
+    """Where stage 2 of one scenario stands under `runs` (with `train`): its decision run, the dataset
+    collected from it, each variant's network."""
+
+    scenario: str
+    decision: Path
+    data: Path
+    networks: dict[str, Path]
+    blocked: str | None = None
+    """Why nothing can start: the decision run is not finished, or the folders hold another policy's data."""
+    data_done: bool = False
+    networks_left: list[str] = field(default_factory=list)
+    """The variants still to train (not finished)."""
+    progress: dict[str, str] = field(default_factory=dict)
+    """label ('dataset' or a variant) -> how far it is, in words."""
+
+    @classmethod
+    def of(cls, suite: Suite, scenario: str, runs: Path) -> "Stage2":
+        from ..checkpoint import sha256
+        from .keep import read_json, unfinished
+
+        name = Path(scenario).name
+        run = _run(suite, scenario, suite.figs45_method, suite.figs45_seed)
+        st = cls(name, runs / run.name / "best.pt", runs / f"recog-{name}-data",
+                 {label: runs / f"recog-{name}-{label}" for label in suite.figs45_variants})
+        why = unfinished(st.decision.parent) if (st.decision.parent / "config.json").exists() else "not trained"
+        if why is not None:
+            st.blocked = f"its decision run {_rel(st.decision.parent)} is {why} (see {_rel(runs / (run.name + '.log'))})"
+            return st
+        sha = sha256(st.decision)
+        settings, manifest = read_json(st.data / "settings.json"), read_json(st.data / "manifest.json")
+        recorded = (settings.get("decision") or {}).get("sha256")
+        if recorded is not None and recorded != sha:
+            st.blocked = (f"{_rel(st.data)} was collected from another {_rel(st.decision)} ({recorded[:12]}, now {sha[:12]}): "
+                          f"delete {_rel(runs / f'recog-{name}-')}* to collect from this one")
+            return st
+        st.data_done = bool(manifest.get("complete")) and int(manifest.get("samples", 0)) >= suite.stage2_samples
+        shards = len(list(st.data.glob("shard-*.npz")))
+        st.progress["dataset"] = ("complete" if st.data_done else f"{shards} shard(s)" if shards else "not started")
+        for label, folder in st.networks.items():
+            trained_on = (read_json(folder / "best.json").get("decision") or {}).get("sha256")
+            if trained_on is not None and trained_on != sha:
+                st.blocked = (f"{_rel(folder)} was trained on another policy's data: delete "
+                              f"{_rel(runs / f'recog-{name}-')}* to train stage 2 on {_rel(st.decision)}")
+                return st
+            left = unfinished(folder) if (folder / "best.json").exists() else "not started"
+            if left is not None:
+                st.networks_left.append(label)
+            st.progress[label] = left or "finished"
+        return st
+
+
 def stage2_tasks(suite: Suite, commands: Commands, out: Path, runs: Path) -> tuple[list[Task], dict[str, list[Task]], list[str]]:
     """Phase 1b, with `train`: stage 2 on the [figs45] decision run of each scenario trained under `runs`: the
     dataset (`collect`, into runs/recog-<scenario>-data), then each variant's network (`train-recog`, into
-    runs/recog-<scenario>-<variant>, where `Suite.with_networks` points the suite), both resumable. Returns
-    the first tasks, the trainings that follow each collection, and notes on what could not start."""
-    cwd, tasks, follow_ups, notes = os.getcwd(), [], {}, []
+    runs/recog-<scenario>-<variant>, where `Suite.with_networks` points the suite), both resumable; what is
+    finished is not started again. Returns the first tasks, the trainings that follow each collection, and
+    the scenarios where stage 2 cannot start (each a note; the caller counts them as failures)."""
+    cwd, tasks, follow_ups, blocked = os.getcwd(), [], {}, []
+    logs = out.resolve() / "logs"
     for scenario in suite.table1.scenarios:
-        name = Path(scenario).name
-        run = _run(suite, scenario, suite.figs45_method, suite.figs45_seed)
-        decision = runs / run.name / "best.pt"
-        if not decision.exists():
-            notes.append(f"stage 2, {name}: no {run.name} trained to collect from (see its log)")
+        st = Stage2.of(suite, scenario, runs)
+        if st.blocked:
+            blocked.append(f"stage 2, {st.scenario}: not run: {st.blocked}")
             continue
-        data = runs / f"recog-{name}-data"
-        # the checkpoint carries its environment (layout, horizon, ...); collect varies the agent count itself
-        argv = ["collect", "--checkpoint", str(decision), "--scenario", scenario, "--samples", str(suite.stage2_samples),
-                "--workers", "1", "--out", str(data), "--quiet"]
-        collect = Task(f"stage2 {name} dataset", cli_task, (commands.main, argv, cwd), log=str(out / "logs" / f"stage2-{name}.log"))
-        tasks.append(collect)
-        follow_ups[collect.name] = []
-        for label in suite.figs45_variants:
-            argv = ["train-recog", "--data", str(data), "--variant", label, "--updates", str(suite.stage2_updates),
-                    "--seed", str(suite.figs45_seed), "--out", str(runs / f"recog-{name}-{label}"), "--resume", "--quiet",
+        trainings = []
+        for label in st.networks_left:
+            argv = ["train-recog", "--data", str(st.data), "--variant", label, "--updates", str(suite.stage2_updates),
+                    "--seed", str(suite.stage2_seed), "--out", str(st.networks[label]), "--resume", "--quiet",
                     *[x for s in suite.stage2_set for x in ("--set", s)]]
-            follow_ups[collect.name].append(Task(f"stage2 {name} {label}", cli_task, (commands.main, argv, cwd),
-                                                 log=str(out / "logs" / f"stage2-{name}-{label}.log")))
-    return tasks, follow_ups, notes
+            trainings.append(Task(f"stage2 {st.scenario} {label}", cli_task, (commands.main, argv, cwd),
+                                  log=str(logs / f"stage2-{st.scenario}-{label}.log")))
+        if st.data_done:
+            tasks += trainings
+            continue
+        # the checkpoint carries its environment (layout, horizon, ...); collect varies the agent count itself;
+        # the path relative to the checkout, as the dataset's settings record it (a moved checkout still resumes)
+        argv = ["collect", "--checkpoint", _rel(st.decision), "--scenario", scenario, "--samples", str(suite.stage2_samples),
+                "--workers", "1", "--out", str(st.data), "--quiet"]
+        collect = Task(f"stage2 {st.scenario} dataset", cli_task, (commands.main, argv, cwd),
+                       log=str(logs / f"stage2-{st.scenario}.log"))
+        tasks.append(collect)
+        follow_ups[collect.name] = trainings
+    return tasks, follow_ups, blocked
 
 
 def _run_tasks(pool: Pool, tasks: list[Task], notes: list[str],
@@ -206,10 +289,12 @@ def _run_tasks(pool: Pool, tasks: list[Task], notes: list[str],
     return not stopped, failed
 
 
-def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkpoints: Path | None) -> tuple[list[Task], list[str]]:
+def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkpoints: Path | None,
+                 train: bool = False) -> tuple[list[Task], list[str]]:
     """Phase 2: the shared-SVO evaluations (Fig. 3) and the recognition curves (Figs. 4-5); notes on what
     could not run."""
     cwd, tasks, notes = os.getcwd(), [], []
+    remedy = _remedy(out, train)
     for scenario in suite.table1.scenarios:
         name = Path(scenario).name
         for method in suite.fig3_methods:
@@ -226,10 +311,13 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
         ckpt = best_checkpoint(run, runs, checkpoints)
         variants = {label: path.format(scenario=name) for label, path in suite.figs45_variants.items()}
         missing = [p for p in variants.values() if not Path(p).exists()]
-        if ckpt is None or not variants or missing:
+        if not variants:
+            notes.append(f"Figs. 4-5, {name}: not made (no [figs45] variants, or its method {suite.figs45_method} "
+                         "left out of --methods)")
+            continue
+        if ckpt is None or missing:
             notes.append(f"Figs. 4-5, {name}: " + (f"no {run.name}" if ckpt is None else
-                                                    f"recognition networks missing: {missing or 'none listed'}"
-                                                    + (f"; {recognition_remedy(name, _rel(ckpt))}" if missing else "")))
+                                                    f"recognition networks missing: {missing}; {remedy(name, _rel(ckpt))}"))
             continue
         argv = ["recog-curves", "--decision", str(ckpt), "--recog", *[f"{k}={v}" for k, v in variants.items()],
                 "--agents", *[str(a) for a in suite.figs45_agents], "--episodes", str(suite.figs45_episodes),
@@ -239,11 +327,14 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
     return tasks, notes
 
 
-def table1_groups(suite: Suite, scenario: str, runs: Path) -> tuple[dict[str, list[str]], list[str]]:
+def table1_groups(suite: Suite, scenario: str, runs: Path, remedy: Callable[[str, str], str] | None = None
+                  ) -> tuple[dict[str, list[str]], list[str]]:
     """{row label: one evaluation CSV per training seed} of Table I for a scenario, and notes on its rows: one
-    left out (a seed not evaluated), a Recog row whose network learned another policy's behaviour."""
+    left out (a seed not evaluated), a Recog row whose network learned another policy's behaviour. `remedy`
+    (scenario, decision) -> how to make a missing network (default `recognition_remedy`)."""
     from ..voi import slug
 
+    remedy = remedy or recognition_remedy
     groups, notes = {}, []
     for method in suite.table1.methods:
         label = LABELS.get(method, method)
@@ -264,7 +355,7 @@ def table1_groups(suite: Suite, scenario: str, runs: Path) -> tuple[dict[str, li
                         notes.append(note)
             elif missing_networks([source]):
                 notes.append(f"{row}: its network {source.partition(':')[2]} does not exist yet: "
-                             + recognition_remedy(Path(scenario).name, "the TrueSVO seed-0 checkpoint"))
+                             + remedy(Path(scenario).name, f"the {suite.figs45_method} seed-{suite.figs45_seed} checkpoint"))
             else:
                 missing = [s for s, p in zip(suite.table1.seeds, csvs) if not p.exists()]
                 notes.append(f"{row}: no evaluation of training seed(s) {missing} (not trained here and not committed "
@@ -300,6 +391,14 @@ def recognition_provenance(row: str, network: Path, evaluation: Path, scenario: 
             + recognition_remedy(scenario, evaluated.get("checkpoint", "that checkpoint")))
 
 
+def _remedy(out: Path, train: bool) -> Callable[[str, str], str]:
+    """How to make a missing network in this pass: with `train`, stage 2 is this command's own step."""
+    if not train:
+        return recognition_remedy
+    return lambda scenario, decision: (f"stage 2 did not finish it: run the same `reproduce --train` again (its logs: "
+                                       f"{_rel(out / 'logs')}/stage2-{scenario}*.log)")
+
+
 def recognition_remedy(scenario: str, decision: str) -> str:
     """How to make the network a Table I row or Figs. 4-5 need: stage 2 on the decision checkpoint, kept
     where the suite looks for it."""
@@ -317,7 +416,7 @@ def paper_table(suite: Suite, scenario: str) -> str | None:
                           [[label, *[f"{v:.1f}" for v in values]] for label, values in rows.items()])
 
 
-def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resamples: int) -> list[Path]:
+def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resamples: int, train: bool = False) -> list[Path]:
     """Phase 3: every table and figure from the CSVs; returns the files written."""
     from ..analysis.recognition import curves_summary, plot_curves, read_curves
     from ..recognition.curves import draw_episode_csv
@@ -335,7 +434,7 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
     metrics = list(PAPER_METRICS)
     for scenario in suite.table1.scenarios:
         name = Path(scenario).name
-        groups, row_notes = table1_groups(suite, scenario, runs)
+        groups, row_notes = table1_groups(suite, scenario, runs, _remedy(out, train))
         parts = [f"# Table I, {name}: {len(suite.table1.seeds)} training seed(s), {suite.table1.episodes} paired episodes per "
                  f"seed from seed {suite.table1.eval_seed}, {suite.table1.agents} agents, random SVOs (copo-fixed: its own "
                  "training normal, redrawn every decision; the same spawns); mean [95 % interval] "
@@ -390,40 +489,54 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
 
 def reproduce(suite: Suite, commands: Commands, pool: Pool, out: str | Path, checkpoints: str | Path | None = "checkpoints",
               train: bool = False, resamples: int = 10_000, runs: str | Path | None = None) -> int:
-    """Run the suite's three phases on `pool` into `out`; returns the exit status (0: all made). Table I's run
-    folders are `runs` (default `out`/runs): given the folder of an earlier sweep, its trained runs are used
-    and its evaluations reused where they hold exactly Table I's (the same checkpoint, episodes and seeds)."""
+    """Run the suite's phases on `pool` into `out`; returns the exit status: 0 when everything was made, 1
+    when a task failed (or stage 2 could not start), else 130 when a stop request ended it early (the same
+    command resumes). Table I's run folders are `runs` (default `out`/runs): given the folder of an earlier
+    sweep, its trained runs are used and its evaluations reused where they hold exactly Table I's (the same
+    checkpoint, episodes and seeds)."""
     out = Path(out)
     runs = Path(runs) if runs is not None else out / "runs"
-    suite = suite.with_networks(runs, train)
-    suite.table1.train = train
     ckpts = None if (train or checkpoints is None) else Path(checkpoints).resolve()
+    suite = suite.with_networks(runs, train, ckpts)
+    suite.table1.train = train
+    failed = False
+
+    def stopped(where: str) -> int:
+        _say(f"reproduce: stopped during {where}; run the same command again to resume")
+        return 1 if failed else STOPPED
+
     _say(f"reproduce: table I ({'training first' if train else 'from ' + str(checkpoints)}) into {runs}")
-    status = run_sweep(suite.table1, commands, pool, runs, ckpts if ckpts else out / "no-committed-runs", resamples)
-    if status == STOPPED:  # a stop request (Ctrl-C, SIGTERM) during Table I: start no figure work
-        _say("reproduce: stopped during Table I; run the same command again to resume")
-        return status
-    notes, failed = [], 0
+    grid = suite.table1
+    if train:  # the networks stage 2 trains come later: their rows are evaluated in the second pass below
+        later = suite.trained_sources(runs)
+        grid = dataclasses.replace(grid, sources={m: [x for x in v if x not in later] for m, v in grid.sources.items()})
+    status = run_sweep(grid, commands, pool, runs, ckpts if ckpts else out / "no-committed-runs", resamples)
+    failed = status == 1
+    if status == STOPPED or pool.stop_requested:
+        return stopped("Table I")
+    notes: list[str] = []
     if train and suite.figs45_variants:  # stage 2 on the decision run just trained, then the Recog rows with it
-        tasks, follow_ups, notes = stage2_tasks(suite, commands, out, runs.resolve())
-        finished, failed = _run_tasks(pool, tasks, notes, follow_ups)
-        if not finished:
-            _say("reproduce: stopped during stage 2; run the same command again to resume")
-            return STOPPED
-        status = run_sweep(suite.table1, commands, pool, runs, out / "no-committed-runs", resamples)
-        if status == STOPPED:
-            _say("reproduce: stopped during Table I's Recog rows; run the same command again to resume")
-            return status
-    tasks, figure_notes = figure_tasks(suite, commands, out, runs.resolve(), ckpts)
+        tasks, follow_ups, notes = stage2_tasks(suite, commands, out, runs)
+        failed = failed or bool(notes)
+        finished, n_failed = _run_tasks(pool, tasks, notes, follow_ups)
+        failed = failed or n_failed > 0
+        if not finished or pool.stop_requested:
+            return stopped("stage 2")
+        # evaluations only (a training that failed above is not retried for hours here): the Recog rows
+        status = run_sweep(dataclasses.replace(suite.table1, train=False), commands, pool, runs,
+                           out / "no-committed-runs", resamples)
+        failed = failed or status == 1
+        if status == STOPPED or pool.stop_requested:
+            return stopped("Table I's Recog rows")
+    tasks, figure_notes = figure_tasks(suite, commands, out, runs.resolve(), ckpts, train)
     notes += figure_notes
-    finished, failed_figures = _run_tasks(pool, tasks, notes)
-    if not finished:
-        _say("reproduce: figure task(s) stopped; run the same command again to resume")
-        return STOPPED
-    failed += failed_figures
-    written = write_outputs(suite, out, runs, notes, resamples)
+    finished, n_failed = _run_tasks(pool, tasks, notes)
+    failed = failed or n_failed > 0
+    if not finished or pool.stop_requested:
+        return stopped("the figures")
+    written = write_outputs(suite, out, runs, notes, resamples, train)
     _say(f"reproduce: {len(written)} tables and figures, listed in {out / 'README.md'}")
-    return 1 if failed else status
+    return 1 if failed else 0
 
 
 def print_plan(suite: Suite, out: Path, train: bool, file=None, runs: Path | None = None) -> None:
@@ -436,9 +549,9 @@ def print_plan(suite: Suite, out: Path, train: bool, file=None, runs: Path | Non
     print(f"figs 4-5: {suite.figs45_method} seed {suite.figs45_seed}, variants {list(suite.figs45_variants)}, "
           f"agents {suite.figs45_agents}, {suite.figs45_episodes} episodes", file=file)
     if train and suite.figs45_variants:
-        print(f"stage 2 (trained first): {suite.stage2_samples:,} samples collected from {suite.figs45_method} seed "
-              f"{suite.figs45_seed} of each scenario, then {list(suite.figs45_variants)} for up to {suite.stage2_updates:,} "
-              "updates each; Table I's Recog rows and Figs. 4-5 use these networks", file=file)
+        print(f"stage 2 (after Table I's trainings): {suite.stage2_samples:,} samples collected from {suite.figs45_method} "
+              f"seed {suite.figs45_seed} of each scenario, then {list(suite.figs45_variants)} for up to "
+              f"{suite.stage2_updates:,} updates each; Table I's Recog rows and Figs. 4-5 use these networks", file=file)
 
 
 def print_status(suite: Suite, commands: Commands, out: Path, checkpoints: str | Path | None, train: bool,
@@ -451,11 +564,20 @@ def print_status(suite: Suite, commands: Commands, out: Path, checkpoints: str |
     out = Path(out)
     runs = Path(runs) if runs is not None else out / "runs"
     ckpts = None if (train or checkpoints is None) else Path(checkpoints).resolve()
-    suite = suite.with_networks(runs, train)
+    suite = suite.with_networks(runs, train, ckpts)
     table1 = dataclasses.replace(suite.table1, train=train)
+    if train:  # the Recog rows wait for stage 2 (below), as in `reproduce`
+        later = suite.trained_sources(runs)
+        table1.sources = {m: [x for x in v if x not in later] for m, v in table1.sources.items()}
     print("\nTable I's runs:\n\n" + status_table(grid_status(table1, runs, ckpts or out / "no-committed-runs",
                                                                commands.train_config)), file=file)
-    tasks, notes = figure_tasks(suite, commands, out, runs.resolve(), ckpts)
+    if train and suite.figs45_variants:
+        print("\nStage 2 (after Table I's trainings; then the Recog rows):", file=file)
+        for scenario in suite.table1.scenarios:
+            st = Stage2.of(suite, scenario, runs)
+            print(f"- {st.scenario}: " + (f"waits: {st.blocked}" if st.blocked else
+                                          "; ".join(f"{k} {v}" for k, v in st.progress.items())), file=file)
+    tasks, notes = figure_tasks(suite, commands, out, runs.resolve(), ckpts, train)
     if train:  # what stage 2 will train is not missing
         notes = [n for n in notes if "recognition networks missing" not in n]
     print(f"\nFigures: {len(tasks)} task(s) ready: " + (", ".join(t.name for t in tasks) or "none"), file=file)
