@@ -209,6 +209,12 @@ def test_collection_is_identical_for_one_and_two_workers(tmp_path):
     assert ((a["target_svo"][m] >= 0) & (a["target_svo"][m] <= 1)).all() and not a["target_svo"][~m].any()
     from sumo_svo.recognition.collect import collect
 
+    # The same collection again finds it complete: nothing is run again or rewritten (the cut last shard too).
+    stamps = {f: f.stat().st_mtime_ns for f in (tmp_path / "w1").iterdir()}
+    again = collect(CKPT, "bottleneck", 700, tmp_path / "w1", seed=4, episodes_per_shard=1, env_overrides=["horizon=12"],
+                    progress=False)
+    assert again == ma and {f: f.stat().st_mtime_ns for f in (tmp_path / "w1").iterdir()} == stamps
+    assert any(s.get("cut") for s in ma["shards"])
     with pytest.raises(DatasetError, match="other settings"):  # resuming into a folder of another collection
         collect(CKPT, "bottleneck", 700, tmp_path / "w1", seed=5, episodes_per_shard=1, env_overrides=["horizon=12"],
                 progress=False)

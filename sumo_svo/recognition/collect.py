@@ -10,7 +10,7 @@ Episodes come in fixed chunks (chunk c = episodes c*E .. c*E + E - 1, episode k 
 `seed + k`); each chunk becomes one shard, written by whichever worker process ran it. The dataset is
 the first chunks in order until `samples` is reached, the last one cut to the exact count, so the data
 are identical for any number of workers. An interrupted collection resumes: finished chunks (shard +
-its `.json`) are kept.
+its `.json`) are kept; a complete one asked for again (the same settings and count) is returned as it is.
 """
 from __future__ import annotations
 
@@ -104,6 +104,25 @@ def _pool_chunk(setup: tuple[dict, str, bool, int], job: tuple[int, int, int, st
     return _run_chunk(job)
 
 
+def _complete(folder: Path, samples: int) -> dict | None:
+    """The manifest of a complete collection of exactly `samples` in `folder` (whose settings the caller has
+    checked), its shards all there, their sizes as recorded; else None."""
+    path = folder / "manifest.json"
+    if not path.exists():
+        return None
+    try:
+        manifest = json.loads(path.read_text())
+    except ValueError:
+        return None
+    if not manifest.get("complete") or manifest.get("samples") != samples:
+        return None
+    for shard in manifest.get("shards", []):
+        meta = folder / Path(shard["file"]).with_suffix(".json").name
+        if not (folder / shard["file"]).is_file() or not meta.is_file() or json.loads(meta.read_text()) != shard:
+            return None
+    return manifest
+
+
 def _finished_chunk(folder: Path, chunk: int) -> dict | None:
     meta = folder / f"shard-{chunk:05d}.json"
     if not meta.exists():
@@ -158,6 +177,10 @@ def collect(checkpoint: str | Path, scenario: str, samples: int, out: str | Path
         from ..checkpoint import atomic_write_bytes
 
         atomic_write_bytes(settings_path, json.dumps({"key": key, **settings}, indent=1, sort_keys=True).encode())
+    finished = _complete(out, samples)
+    if finished is not None:  # this very collection, already done: nothing to run again or rewrite
+        print(f"[sumo-svo] {out} already holds these {samples} samples (complete)", file=sys.stderr)
+        return finished
 
     from tqdm import tqdm
 
