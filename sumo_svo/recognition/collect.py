@@ -104,22 +104,22 @@ def _pool_chunk(setup: tuple[dict, str, bool, int], job: tuple[int, int, int, st
     return _run_chunk(job)
 
 
-def _complete(folder: Path, samples: int) -> dict | None:
-    """The manifest of a complete collection of exactly `samples` in `folder` (whose settings the caller has
-    checked), its shards all there, their sizes as recorded; else None."""
-    path = folder / "manifest.json"
-    if not path.exists():
-        return None
+def _complete(folder: Path, samples: int, settings: dict) -> dict | None:
+    """The manifest of a complete collection of exactly `samples` with these `settings` in `folder`, every
+    shard there with its .json as the manifest records it and its SHA-256 as recorded (a shard replaced by an
+    interrupted re-collection is run again instead); else None."""
     try:
-        manifest = json.loads(path.read_text())
-    except ValueError:
-        return None
-    if not manifest.get("complete") or manifest.get("samples") != samples:
-        return None
-    for shard in manifest.get("shards", []):
-        meta = folder / Path(shard["file"]).with_suffix(".json").name
-        if not (folder / shard["file"]).is_file() or not meta.is_file() or json.loads(meta.read_text()) != shard:
+        manifest = json.loads((folder / "manifest.json").read_text())
+        if not manifest.get("complete") or manifest.get("samples") != samples:
             return None
+        if any(manifest.get(k) != v for k, v in json.loads(json.dumps(settings)).items()):  # as JSON keeps them
+            return None
+        for shard in manifest.get("shards", []):
+            path = folder / shard["file"]
+            if json.loads(path.with_suffix(".json").read_text()) != shard or file_sha256(path) != shard["sha256"]:
+                return None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
     return manifest
 
 
@@ -177,7 +177,7 @@ def collect(checkpoint: str | Path, scenario: str, samples: int, out: str | Path
         from ..checkpoint import atomic_write_bytes
 
         atomic_write_bytes(settings_path, json.dumps({"key": key, **settings}, indent=1, sort_keys=True).encode())
-    finished = _complete(out, samples)
+    finished = _complete(out, samples, settings)
     if finished is not None:  # this very collection, already done: nothing to run again or rewrite
         print(f"[sumo-svo] {out} already holds these {samples} samples (complete)", file=sys.stderr)
         return finished
