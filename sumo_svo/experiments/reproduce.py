@@ -222,7 +222,7 @@ class Stage2:
             st.blocked = (f"{_rel(st.data)} was collected from another {_rel(st.decision)} ({recorded[:12]}, now {sha[:12]}): "
                           f"delete {_rel(runs / f'recog-{name}-')}* to collect from this one")
             return st
-        st.data_done = bool(manifest.get("complete")) and int(manifest.get("samples", 0)) >= suite.stage2_samples
+        st.data_done = bool(manifest.get("complete")) and manifest.get("samples") == suite.stage2_samples  # collect's own rule (_complete)
         shards = len(list(st.data.glob("shard-*.npz")))
         st.progress["dataset"] = ("complete" if st.data_done else f"{shards} shard(s)" if shards else "not started")
         for label, folder in st.networks.items():
