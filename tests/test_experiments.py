@@ -343,9 +343,9 @@ def test_a_grid_that_trains_nothing_skips_what_is_neither_there_nor_committed(tm
         Grid(methods=["macad"], sources={"copo": ["noise"]}).validate()
 
 
-def test_a_sweep_starts_the_trainings_with_most_decisions_left_first(tmp_path):
-    """The longest tasks first: a training not started, then one stopped part-way, then a finished run's and
-    a committed run's evaluations (minutes each) in the grid's order, which fill the workers left free."""
+def test_a_sweep_finishes_the_trainings_it_began_first(tmp_path):
+    """Trainings stopped part-way first (fewest decisions left first), then those not started in the grid's
+    order, then a finished run's and a committed run's evaluations (minutes each), which fill the workers left free."""
     import shutil
 
     from sumo_svo.experiments.sweep import plan
@@ -360,11 +360,17 @@ def test_a_sweep_starts_the_trainings_with_most_decisions_left_first(tmp_path):
     (stopped / "ckpt-40000.pt").write_bytes(b"")
     (stopped / "ckpt-40000.json").write_text(json.dumps({"step": 40_000}))
     (stopped / "latest").write_text("ckpt-40000.pt")
+    further = runs / "bottleneck-macad-s2"  # stopped at 70,000: fewer left than seed 1 of ownsvo, so before it
+    further.mkdir()
+    shutil.copy(stopped / "config.json", further)
+    (further / "ckpt-70000.pt").write_bytes(b"")
+    (further / "ckpt-70000.json").write_text(json.dumps({"step": 70_000}))
+    (further / "latest").write_text("ckpt-70000.pt")
     grid = Grid(methods=["macad", "ownsvo"], seeds=[0, 1, 2], steps=100_000, episodes=2).validate()
     p = plan(grid, COMMANDS, runs, ckpts, 2, 100)
     assert [t.name for t in p.tasks] == [
-        "bottleneck-macad-s1 training", "bottleneck-macad-s2 training", "bottleneck-ownsvo-s2 training",  # 100,000 left
-        "bottleneck-ownsvo-s1 training",  # 60,000 left
+        "bottleneck-macad-s2 training", "bottleneck-ownsvo-s1 training",  # 30,000 then 60,000 left
+        "bottleneck-macad-s1 training", "bottleneck-ownsvo-s2 training",  # not started: the grid's order
         "bottleneck-macad-s0 evaluation", "bottleneck-ownsvo-s0 training"]  # nothing left to train: the grid's order
     assert p.follow_ups["bottleneck-ownsvo-s0 training"][0].name == "bottleneck-ownsvo-s0 evaluation"
     from sumo_svo.experiments.status import decisions_left

@@ -7,10 +7,14 @@
   bookkeeping differences such as eval_episodes are printed and noted under the tables).
 - Every training is one pool task in a process of its own (one SUMO each), with one torch thread when
   several run at a time; a run's evaluation is queued as soon as its training ends, so an interrupted
-  sitting keeps every finished run's numbers. The trainings with decisions left start first, the most
-  left first (longest first, by decisions as a stand-in for time: the minutes-long evaluations of
-  finished and committed runs then fill the workers the trainings leave free, so the sweep ends sooner,
-  though a finished run's numbers may come later), then the rest in the grid's order. A failed task is
+  sitting keeps every finished run's numbers. The trainings with decisions left start first: those a
+  stopped sitting left part-way, the fewest decisions left first, then those not started, in the grid's
+  order; then the minutes-long evaluations of finished and committed runs, which fill the workers the
+  trainings leave free. Finishing what was begun first: a campaign of several sittings then has whole
+  runs (to keep, evaluate and read) after each one, and never more runs part-way (each with a replay
+  memory of about 2 GB on disk) than workers; with one budget for every training the order changes the
+  sweep's end by at most the part a stopped run had left (an earlier rule, most decisions left first,
+  put every stopped run last, so a sweep resumed with one worker began a fresh run instead). A failed task is
   retried once, then reported by name with its log, and stops nothing else; a training stopped by Ctrl-C
   with a checkpoint is reported as stopped (the same command resumes it).
 - Evaluation: `sumo-svo voi --reuse` of best.pt on `episodes` episodes from `eval_seed` (the same seeds
@@ -164,11 +168,13 @@ def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers:
         evaluations[evaluation.name] = (run, folder / f"eval-{grid.episodes}.csv")
         if source is folder and grid.train:  # resumes it (nothing to do when it is complete)
             training = Task(f"{run.name} training", train_task, (commands.main, run.train_argv(folder, threads), cwd), log=log)
-            tasks.append((-decisions_left(folder, grid.steps), training))
+            left = decisions_left(folder, grid.steps)
+            # started part-way: fewest left first; not started: the grid's order; nothing left: with the evaluations
+            tasks.append(((0, left) if 0 < left < grid.steps else (1, 0) if left else (2, 0), training))
             follow_ups[training.name] = [evaluation]
         else:
-            tasks.append((0, evaluation))
-    tasks.sort(key=lambda t: t[0])  # stable: the most decisions left first, ties in the grid's order
+            tasks.append(((2, 0), evaluation))
+    tasks.sort(key=lambda t: t[0])  # stable: ties in the grid's order
     return Plan([t for _, t in tasks], follow_ups, evaluations, notes, skipped)
 
 
