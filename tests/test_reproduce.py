@@ -246,6 +246,14 @@ def test_table_one_notes_a_recog_row_whose_network_learned_another_policy(tmp_pa
                                                                        "checkpoint_sha256": "b" * 64}) + "\nepisode\n0\n")
     groups, notes = table1_groups(suite, "bottleneck", runs)
     assert list(groups) == ["TrueSVO", "TrueSVO, neighbours noise", "Recog"] and len(groups["Recog"]) == 2
-    assert len(notes) == 1 and notes[0].startswith(f"Recog: its network {network} was trained on data of runs/old/best.pt")
+    assert len(notes) == 2 and notes[0].startswith(f"Recog (training seed 0): its network {network} was trained on "
+                                                   "data of runs/old/best.pt")
     assert "not of the policy it serves here, runs/s0/best.pt" in notes[0]
     assert "`make recog-bottleneck DECISION=runs/s0/best.pt`" in notes[0]
+    # trained on seed 0's policy: only seed 1's row is another policy's (every seed is checked, not the first alone)
+    (network.parent / "best.json").write_text(json.dumps({"kind": "recognition", "decision": {
+        "path": "runs/s0/best.pt", "sha256": "b" * 64}}))
+    (runs / grid.runs()[1].name / "voi" / "eval-recog-recog-bottleneck-full.csv").write_text(
+        "# " + json.dumps({"checkpoint": "runs/s1/best.pt", "checkpoint_sha256": "c" * 64}) + "\nepisode\n0\n")
+    _, notes = table1_groups(suite, "bottleneck", runs)
+    assert len(notes) == 1 and notes[0].startswith("Recog (training seed 1): ") and "serves here, runs/s1/best.pt" in notes[0]

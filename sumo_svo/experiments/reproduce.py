@@ -349,10 +349,12 @@ def table1_groups(suite: Suite, scenario: str, runs: Path, remedy: Callable[[str
             csvs = [runs / _run(suite, scenario, method, s).name / "voi" / f"eval-{slug(source)}.csv" for s in suite.table1.seeds]
             if all(p.exists() for p in csvs):
                 groups[row] = [str(p) for p in csvs]
-                if source.startswith("recog"):
-                    note = recognition_provenance(row, Path(source.split(":", 1)[1]), csvs[0], Path(scenario).name)
-                    if note:
-                        notes.append(note)
+                if source.startswith("recog"):  # every seed's: a network learns the one policy whose data it saw
+                    for seed, csv in zip(suite.table1.seeds, csvs):
+                        note = recognition_provenance(f"{row} (training seed {seed})", Path(source.split(":", 1)[1]),
+                                                      csv, Path(scenario).name)
+                        if note:
+                            notes.append(note)
             elif missing_networks([source]):
                 notes.append(f"{row}: its network {source.partition(':')[2]} does not exist yet: "
                              + remedy(Path(scenario).name, f"the {suite.figs45_method} seed-{suite.figs45_seed} checkpoint"))
@@ -365,8 +367,9 @@ def table1_groups(suite: Suite, scenario: str, runs: Path, remedy: Callable[[str
 
 def recognition_provenance(row: str, network: Path, evaluation: Path, scenario: str) -> str | None:
     """A note when the recognition `network` of a Table I row was not trained on data of the decision policy
-    that `evaluation` (the row's first training seed) evaluated: stage 2 is meant to learn the behaviour of
-    the stage-1 policy it serves. None when it was, or when the network's manifest is gone."""
+    that `evaluation` (one training seed's) evaluated: stage 2 is meant to learn the behaviour of the
+    stage-1 policy it serves, and a network of another seed's policy does not transfer (docs/RESULTS.md,
+    "Recog at the authors' budget, Table I's rows"). None when it was, or when the network's manifest is gone."""
     from ..checkpoint import read_manifest
     from ..errors import CheckpointError
     from ..metrics import read_metadata
