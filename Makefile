@@ -22,12 +22,16 @@ EVAL_DIR ?= $(if $(filter runs/%,$(CHECKPOINT)),$(patsubst %/,%,$(dir $(CHECKPOI
 # make install TORCH_INDEX=https://download.pytorch.org/whl/cpu
 TORCH_INDEX ?=
 TORCH_REQ := $(shell grep -o '"torch[^"]*"' pyproject.toml | tr -d '"')
-# Stage 2 (make recog-bottleneck / recog-merge): the decision checkpoint the pipeline starts from.
-DECISION ?= checkpoints/$(SCENARIO)-truesvo-s0/best.pt
+# Stage 2 (make recog-bottleneck / recog-merge): the decision checkpoint the pipeline starts from (TrueSVO of
+# training seed SEED), the variants it trains, and where (a network learns the one policy whose data it saw,
+# so each seed's has its own: data/SCENARIO-sSEED, runs/recog-SCENARIO-sSEED-VARIANT).
+DECISION ?= checkpoints/$(SCENARIO)-truesvo-s$(SEED)/best.pt
 SAMPLES ?= 800000
 WORKERS ?= 2
 RECOG_UPDATES ?= 150000
-RECOG_OUT ?= runs/recog-$(SCENARIO)
+VARIANTS ?= full wo-map wo-attention
+RECOG_DATA ?= data/$(SCENARIO)-s$(SEED)
+RECOG_OUT ?= runs/recog-$(SCENARIO)-s$(SEED)
 
 .PHONY: reproduce calibrate help install test test-fast test-all networks check-networks rollout render bench train-bottleneck train-merge eval voi check-checkpoint seeds sweep-quick recog recog-bottleneck recog-merge clean
 
@@ -113,14 +117,14 @@ reproduce: $(STAMP)  ## the paper's suite (grids/reproduce.toml): Table I, Fig. 
 sweep-quick: $(STAMP)  ## `sumo-svo sweep --quick`: truesvo and macad on the bottleneck at tiny budgets, trained and evaluated in a few minutes (runs/*-quick-s0)
 	$(VENV)/bin/sumo-svo sweep --quick $(ARGS)
 
-recog: $(STAMP)  ## stage 2 on SCENARIO from DECISION: collect SAMPLES, train the 3 recognition variants, evaluate Recog vs the controls
-	$(VENV)/bin/sumo-svo collect --checkpoint $(DECISION) --scenario $(SCENARIO) --samples $(SAMPLES) --workers $(WORKERS) --out data/$(SCENARIO)
-	for v in full wo-map wo-attention; do \
-	  $(VENV)/bin/sumo-svo train-recog --data data/$(SCENARIO) --variant $$v --updates $(RECOG_UPDATES) --out $(RECOG_OUT)-$$v --resume || exit 1; done
+recog: $(STAMP)  ## stage 2 on SCENARIO from DECISION (TrueSVO seed SEED): collect SAMPLES, train VARIANTS (the 3 recognition variants), evaluate Recog vs the controls
+	$(VENV)/bin/sumo-svo collect --checkpoint $(DECISION) --scenario $(SCENARIO) --samples $(SAMPLES) --workers $(WORKERS) --out $(RECOG_DATA)
+	for v in $(VARIANTS); do \
+	  $(VENV)/bin/sumo-svo train-recog --data $(RECOG_DATA) --variant $$v --updates $(RECOG_UPDATES) --out $(RECOG_OUT)-$$v --resume || exit 1; done
 	$(VENV)/bin/sumo-svo voi --checkpoint $(DECISION) --scenario $(SCENARIO) --episodes $(EPISODES) --agents 20 --seed $(EVAL_SEED) \
 	  --sources true recog:$(RECOG_OUT)-full/best.pt recog-mean:$(RECOG_OUT)-full/best.pt constant:0.5 noise none --reuse --out $(RECOG_OUT)-voi
 
-recog-bottleneck:  ## `make recog` on the bottleneck (DECISION=... to start from another decision checkpoint)
+recog-bottleneck:  ## `make recog` on the bottleneck (SEED=1 VARIANTS=full: seed 1's network for Table I; DECISION=... another checkpoint)
 	$(MAKE) recog SCENARIO=bottleneck
 
 recog-merge:  ## `make recog` on the merge

@@ -108,7 +108,7 @@ def test_keep_takes_no_evaluation_that_is_under_way(tmp_path, capsys):
 def test_a_recognition_run_is_finished_at_its_budget_or_its_early_stop():
     from sumo_svo.experiments.keep import unfinished
 
-    assert unfinished(ROOT / "checkpoints" / "recog-merge-full") is None  # 150,000 of 150,000 updates
+    assert unfinished(ROOT / "checkpoints" / "recog-merge-s0-full") is None  # 150,000 of 150,000 updates
     assert unfinished(COMMITTED) is None
 
 
@@ -116,7 +116,7 @@ def test_a_recognition_run_cut_off_before_its_budget_is_unfinished(tmp_path):
     from sumo_svo.experiments.keep import unfinished
 
     run = tmp_path / "recog"
-    shutil.copytree(ROOT / "checkpoints" / "recog-merge-full", run)
+    shutil.copytree(ROOT / "checkpoints" / "recog-merge-s0-full", run)
     lines = (run / "train.csv").read_text().splitlines(keepends=True)
     body = [ln for ln in lines if not ln.startswith("#")]
     (run / "train.csv").write_text("".join([ln for ln in lines if ln.startswith("#")] + body[:11]))  # 10 validations
@@ -129,7 +129,7 @@ def test_the_early_stop_is_read_with_the_trainers_rule_ties_included(tmp_path):
     from sumo_svo.experiments.keep import unfinished
 
     run = tmp_path / "recog"
-    shutil.copytree(ROOT / "checkpoints" / "recog-merge-full", run)
+    shutil.copytree(ROOT / "checkpoints" / "recog-merge-s0-full", run)
     config = json.loads((run / "config.json").read_text())
     (run / "config.json").write_text(json.dumps({**config, "patience": 2}))
     header = (run / "train.csv").read_text().splitlines()[1]

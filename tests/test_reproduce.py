@@ -4,6 +4,7 @@ factor and Fig. 3 setting it to the shared value; where the suite finds its reco
 tells a stage 2 that cannot start."""
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -58,8 +59,8 @@ def test_a_tiny_suite_trains_then_writes_every_table_and_figure(tmp_path, monkey
     runs = out / "runs"
     for name in ("bottleneck-macad-tiny-s0/voi/eval-none.csv", "bottleneck-copo-tiny-s0/voi/eval-none.csv",
                  "bottleneck-truesvo-tiny-s0/voi/eval-true.csv", "bottleneck-truesvo-tiny-s0/voi/eval-noise.csv",
-                 "bottleneck-truesvo-tiny-s0/voi/eval-recog-recog-bottleneck-full.csv",
-                 "recog-bottleneck-data/manifest.json", "recog-bottleneck-full/best.pt"):
+                 "bottleneck-truesvo-tiny-s0/voi/eval-recog-recog-bottleneck-s0-full.csv",
+                 "recog-bottleneck-s0-data/manifest.json", "recog-bottleneck-s0-full/best.pt"):
         assert (runs / name).exists(), name
     for name in ("table1-bottleneck.md", "fig3-bottleneck.md", "fig3-bottleneck.png", "figs45-bottleneck.md",
                  "figs45-bottleneck.png", "README.md", "figs45/recog-curves-bottleneck.csv",
@@ -73,9 +74,9 @@ def test_a_tiny_suite_trains_then_writes_every_table_and_figure(tmp_path, monkey
     from sumo_svo.checkpoint import read_manifest, sha256
 
     decision = runs / "bottleneck-truesvo-tiny-s0" / "best.pt"
-    network = runs / "recog-bottleneck-full" / "best.pt"
+    network = runs / "recog-bottleneck-s0-full" / "best.pt"
     assert read_manifest(network)["decision"]["sha256"] == sha256(decision)
-    recog_csv = runs / "bottleneck-truesvo-tiny-s0" / "voi" / "eval-recog-recog-bottleneck-full.csv"
+    recog_csv = runs / "bottleneck-truesvo-tiny-s0" / "voi" / "eval-recog-recog-bottleneck-s0-full.csv"
     assert read_metadata(recog_csv)["neighbour_svo_sha256"] == sha256(network)
     assert read_metadata(out / "figs45" / "recog-curves-bottleneck.csv")["recog_same_decision_policy"] == {"full": True}
     assert "not of the policy it serves here" not in table
@@ -129,7 +130,12 @@ def test_the_recog_provenance_note_only_when_the_network_learned_another_policy(
         csv.write_text("# " + json.dumps({"checkpoint": "runs/a/best.pt", "checkpoint_sha256": sha}) + "\nepisode\n0\n")
         note = recognition_provenance("Recog", network, csv, "merge")
         assert (note is not None) == noted, note
-    assert "trained on data of runs/a/best.pt (SHA-256 aaaaaaaaaaaa)" in note and "make recog-merge DECISION=runs/a/best.pt" in note
+    assert "trained on data of runs/a/best.pt (SHA-256 aaaaaaaaaaaa)" in note and "make recog-merge SEED=0 DECISION=runs/a/best.pt" in note
+    # the remedy trains that training seed's network of the row's variant (its manifest's), where keep finds it
+    (tmp_path / "net" / "best.json").write_text(json.dumps({"kind": "recognition", "model": {"variant": "full"}, "decision": {
+        "path": "runs/a/best.pt", "sha256": "a" * 64}}))
+    note = recognition_provenance("Recog", network, csv, "merge", seed=2)
+    assert "`make recog-merge SEED=2 VARIANTS=full DECISION=runs/a/best.pt`, then `sumo-svo keep runs/recog-merge-s2-full`" in note
     assert recognition_provenance("Recog", tmp_path / "gone.pt", csv, "merge") is None  # no manifest to tell by
 
 
@@ -146,39 +152,54 @@ def test_the_suite_finds_its_recognition_networks_where_this_run_of_it_made_them
     from sumo_svo.checkpoint import sha256
 
     monkeypatch.chdir(tmp_path)
-    grid = Grid(methods=["truesvo"], scenarios=["bottleneck", "merge"], seeds=[0],
-                sources={"truesvo": ["noise", "recog:nets/recog-{scenario}-full/best.pt",
-                                     "recog-mean:nets/recog-{scenario}-full/best.pt", "recog:other/best.pt"]})
-    suite = Suite(grid, fig3_methods=[], figs45_variants={"full": "nets/recog-{scenario}-full/best.pt",
-                                                          "wo-map": "nets/recog-{scenario}-wo-map/best.pt"}).validate()
+    grid = Grid(methods=["truesvo"], scenarios=["bottleneck", "merge"], seeds=[0, 1],
+                sources={"truesvo": ["noise", "recog:nets/recog-{scenario}-s{seed}-full/best.pt",
+                                     "recog-mean:nets/recog-{scenario}-s{seed}-full/best.pt", "recog:other/best.pt"]})
+    suite = Suite(grid, fig3_methods=[], figs45_variants={"full": "nets/recog-{scenario}-s{seed}-full/best.pt",
+                                                          "wo-map": "nets/recog-{scenario}-s{seed}-wo-map/best.pt"}).validate()
+    # Table I names the full network per seed: one for each seed's policy; wo-map serves the figures' seed only.
+    assert suite.stage2_seeds("full") == [0, 1] and suite.stage2_seeds("wo-map") == [0]
     runs = Path("runs")
     trained = suite.with_networks(runs, train=True)  # stage 2 will train them under runs/
-    assert trained.figs45_variants == {"full": "runs/recog-{scenario}-full/best.pt",
-                                       "wo-map": "runs/recog-{scenario}-wo-map/best.pt"}
-    assert trained.table1.sources["truesvo"] == ["noise", "recog:runs/recog-{scenario}-full/best.pt",
-                                                 "recog-mean:runs/recog-{scenario}-full/best.pt", "recog:other/best.pt"]
-    assert trained.trained_sources(runs) == {"recog:runs/recog-{scenario}-full/best.pt",
-                                             "recog-mean:runs/recog-{scenario}-full/best.pt"}
-    assert suite.figs45_variants["full"] == "nets/recog-{scenario}-full/best.pt"  # the suite itself is unchanged
+    assert trained.figs45_variants == {"full": "runs/recog-{scenario}-s{seed}-full/best.pt",
+                                       "wo-map": "runs/recog-{scenario}-s{seed}-wo-map/best.pt"}
+    assert trained.table1.sources["truesvo"] == ["noise", "recog:runs/recog-{scenario}-s{seed}-full/best.pt",
+                                                 "recog-mean:runs/recog-{scenario}-s{seed}-full/best.pt", "recog:other/best.pt"]
+    assert trained.trained_sources(runs) == {"recog:runs/recog-{scenario}-s{seed}-full/best.pt",
+                                             "recog-mean:runs/recog-{scenario}-s{seed}-full/best.pt"}
+    assert suite.figs45_variants["full"] == "nets/recog-{scenario}-s{seed}-full/best.pt"  # the suite itself is unchanged
+    from sumo_svo.experiments.grid import run_sources
 
-    # Without training: a runs folder's network only where every scenario has a finished one trained on the
-    # data of the decision checkpoint this pass evaluates; else the suite's own (the committed ones).
+    assert run_sources(grid.runs()[1])[2] == "recog:nets/recog-bottleneck-s1-full/best.pt"  # {seed}: the run's
+
+    # Without training: a runs folder's network only where every scenario and seed that needs one has a
+    # finished one trained on the data of the decision checkpoint this pass evaluates; else the suite's own.
     assert suite.with_networks(runs, train=False).figs45_variants == suite.figs45_variants
     decisions = {}
     for sc in ("bottleneck", "merge"):
-        d = runs / f"{sc}-truesvo-s0"
-        d.mkdir(parents=True)
-        (d / "best.pt").write_bytes(sc.encode())
-        decisions[sc] = sha256(d / "best.pt")
-    _recognition_run(runs / "recog-bottleneck-full", decisions["bottleneck"], done=10)
-    _recognition_run(runs / "recog-merge-full", decisions["merge"], done=5)  # half-way (a stopped --train)
-    _recognition_run(runs / "recog-bottleneck-wo-map", decisions["bottleneck"], done=10)
-    _recognition_run(runs / "recog-merge-wo-map", "0" * 64, done=10)  # another policy's data (a --quick one)
+        for seed in (0, 1):
+            d = runs / f"{sc}-truesvo-s{seed}"
+            d.mkdir(parents=True)
+            (d / "best.pt").write_bytes(f"{sc}{seed}".encode())
+            decisions[sc, seed] = sha256(d / "best.pt")
+    for sc in ("bottleneck", "merge"):
+        _recognition_run(runs / f"recog-{sc}-s0-full", decisions[sc, 0], done=10)
+    _recognition_run(runs / "recog-bottleneck-s1-full", decisions["bottleneck", 1], done=10)
+    _recognition_run(runs / "recog-merge-s1-full", decisions["merge", 1], done=5)  # half-way (a stopped --train)
+    _recognition_run(runs / "recog-bottleneck-s0-wo-map", decisions["bottleneck", 0], done=10)
+    _recognition_run(runs / "recog-merge-s0-wo-map", "0" * 64, done=10)  # another policy's data (a --quick one)
     assert suite.with_networks(runs, train=False).figs45_variants == suite.figs45_variants
-    _recognition_run(runs / "recog-merge-full", decisions["merge"], done=10)
+    _recognition_run(runs / "recog-merge-s1-full", decisions["merge", 0], done=10)  # seed 0's policy: not seed 1's
+    assert suite.with_networks(runs, train=False).figs45_variants == suite.figs45_variants
+    _recognition_run(runs / "recog-merge-s1-full", decisions["merge", 1], done=10)
     found = suite.with_networks(runs, train=False)
-    assert found.figs45_variants == {"full": "runs/recog-{scenario}-full/best.pt",
-                                     "wo-map": "nets/recog-{scenario}-wo-map/best.pt"}
+    assert found.figs45_variants == {"full": "runs/recog-{scenario}-s{seed}-full/best.pt",
+                                     "wo-map": "nets/recog-{scenario}-s{seed}-wo-map/best.pt"}
+    # A path without {seed}: one network for every seed, trained on the [figs45] seed's policy alone.
+    one = Suite(dataclasses.replace(grid, sources={"truesvo": ["recog:nets/one-{scenario}.pt"]}), fig3_methods=[],
+                figs45_variants={"full": "nets/one-{scenario}.pt"}).validate()
+    assert one.stage2_seeds("full") == [0]
+    assert one.with_networks(runs, train=True).figs45_variants == {"full": "runs/recog-{scenario}-s0-full/best.pt"}
     bad = Suite(grid, fig3_methods=[], figs45_variants={"mine": "nets/x.pt"}).validate()
     bad.with_networks(runs, train=False)  # any label serves committed networks
     with pytest.raises(ConfigError, match="each label is the variant to train"):
@@ -191,40 +212,49 @@ def test_stage_two_waits_for_a_finished_decision_run_and_refuses_another_policys
     from sumo_svo.experiments.reproduce import Stage2, stage2_tasks
 
     monkeypatch.chdir(tmp_path)
-    grid = Grid(methods=["truesvo"], scenarios=["bottleneck"], seeds=[0])
-    suite = Suite(grid, fig3_methods=[], figs45_variants={"full": "n/full.pt", "wo-map": "n/wo-map.pt"},
+    grid = Grid(methods=["truesvo"], scenarios=["bottleneck"], seeds=[0, 1], sources={"truesvo": ["recog:n/s{seed}-full.pt"]})
+    suite = Suite(grid, fig3_methods=[], figs45_variants={"full": "n/s{seed}-full.pt", "wo-map": "n/wo-map.pt"},
                   stage2_samples=100).validate()
     runs = Path("runs")
-    decision = runs / "bottleneck-truesvo-s0"
-    decision.mkdir(parents=True)
-    (decision / "config.json").write_text(json.dumps({"total_steps": 60}))
-    (decision / "best.pt").write_bytes(b"policy")
+    decisions = [runs / f"bottleneck-truesvo-s{seed}" for seed in (0, 1)]
+    for d in decisions:
+        d.mkdir(parents=True)
+        (d / "config.json").write_text(json.dumps({"total_steps": 60}))
+        (d / "best.pt").write_bytes(d.name.encode())
+    decision = decisions[0]
     commands = Commands(main, train_config_of)
     tasks, _, blocked = stage2_tasks(suite, commands, tmp_path / "out", runs)
-    assert not tasks and "a decision run without final.pt" in blocked[0]  # best.pt mid-training is no policy to learn
-    (decision / "final.pt").write_bytes(b"policy")
-    (decision / "final.json").write_text(json.dumps({"step": 60}))
+    assert not tasks and len(blocked) == 2 and "a decision run without final.pt" in blocked[0]  # mid-training: no policy yet
+    for d in decisions:
+        (d / "final.pt").write_bytes(b"policy")
+        (d / "final.json").write_text(json.dumps({"step": 60}))
     tasks, follow_ups, blocked = stage2_tasks(suite, commands, tmp_path / "out", runs)
-    assert not blocked and [t.name for t in tasks] == ["stage2 bottleneck dataset"]
-    assert [t.name for t in follow_ups["stage2 bottleneck dataset"]] == ["stage2 bottleneck full", "stage2 bottleneck wo-map"]
+    # each seed's own dataset; the figures' seed trains every variant, seed 1 the one Table I names per seed
+    assert not blocked and [t.name for t in tasks] == ["stage2 bottleneck s0 dataset", "stage2 bottleneck s1 dataset"]
+    assert [t.name for t in follow_ups["stage2 bottleneck s0 dataset"]] == ["stage2 bottleneck s0 full",
+                                                                           "stage2 bottleneck s0 wo-map"]
+    assert [t.name for t in follow_ups["stage2 bottleneck s1 dataset"]] == ["stage2 bottleneck s1 full"]
+    assert "runs/recog-bottleneck-s1-data" in tasks[1].args[1] and "checkpoints" not in " ".join(tasks[1].args[1])
     # A finished dataset is not collected again, and a finished network not trained again.
     from sumo_svo.checkpoint import sha256
 
-    data = runs / "recog-bottleneck-data"
-    data.mkdir()
-    sha = sha256(decision / "best.pt")
-    (data / "settings.json").write_text(json.dumps({"decision": {"sha256": sha}}))
-    (data / "manifest.json").write_text(json.dumps({"complete": True, "samples": 100}))
-    _recognition_run(runs / "recog-bottleneck-full", sha, done=10)
+    for d in decisions:
+        data = runs / f"recog-bottleneck-{d.name[-2:]}-data"
+        data.mkdir()
+        sha = sha256(d / "best.pt")
+        (data / "settings.json").write_text(json.dumps({"decision": {"sha256": sha}}))
+        (data / "manifest.json").write_text(json.dumps({"complete": True, "samples": 100}))
+        _recognition_run(runs / f"recog-bottleneck-{d.name[-2:]}-full", sha, done=10)
     tasks, follow_ups, blocked = stage2_tasks(suite, commands, tmp_path / "out", runs)
-    assert [t.name for t in tasks] == ["stage2 bottleneck wo-map"] and not follow_ups and not blocked
+    assert [t.name for t in tasks] == ["stage2 bottleneck s0 wo-map"] and not follow_ups and not blocked
     assert Stage2.of(suite, "bottleneck", runs).progress == {"dataset": "complete", "full": "finished",
                                                              "wo-map": "not started"}
     # The decision run trained again since (another best.pt): its old dataset is refused, with what to delete.
     (decision / "best.pt").write_bytes(b"another policy")
     tasks, _, blocked = stage2_tasks(suite, commands, tmp_path / "out", runs)
-    assert not tasks and "was collected from another runs/bottleneck-truesvo-s0/best.pt" in blocked[0]
-    assert "delete runs/recog-bottleneck-* to collect from this one" in blocked[0]
+    assert [t.name for t in tasks] == [] and len(blocked) == 1
+    assert "was collected from another runs/bottleneck-truesvo-s0/best.pt" in blocked[0]
+    assert "delete runs/recog-bottleneck-s0-* to collect from this one" in blocked[0]
 
 
 def test_table_one_notes_a_recog_row_whose_network_learned_another_policy(tmp_path):
@@ -249,7 +279,7 @@ def test_table_one_notes_a_recog_row_whose_network_learned_another_policy(tmp_pa
     assert len(notes) == 2 and notes[0].startswith(f"Recog (training seed 0): its network {network} was trained on "
                                                    "data of runs/old/best.pt")
     assert "not of the policy it serves here, runs/s0/best.pt" in notes[0]
-    assert "`make recog-bottleneck DECISION=runs/s0/best.pt`" in notes[0]
+    assert "`make recog-bottleneck SEED=0 DECISION=runs/s0/best.pt`" in notes[0]
     # trained on seed 0's policy: only seed 1's row is another policy's (every seed is checked, not the first alone)
     (network.parent / "best.json").write_text(json.dumps({"kind": "recognition", "decision": {
         "path": "runs/s0/best.pt", "sha256": "b" * 64}}))

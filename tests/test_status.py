@@ -144,6 +144,7 @@ full = "checkpoints/recog-{scenario}-never/best.pt"
     assert "| bottleneck-truesvo-s0 | committed |" in out
     assert "not evaluated (no such network file): recog:checkpoints/recog-bottleneck-never/best.pt" in out
     assert "Figs. 4-5, bottleneck: recognition networks missing: ['checkpoints/recog-bottleneck-never/best.pt']" in out
-    assert "`make recog-bottleneck DECISION=checkpoints/bottleneck-truesvo-s0/best.pt`, then `sumo-svo keep" in out
+    assert ("`make recog-bottleneck SEED=0 VARIANTS=full DECISION=checkpoints/bottleneck-truesvo-s0/best.pt`, "
+            "then `sumo-svo keep runs/recog-bottleneck-s0-full`") in out
     assert "fig3 bottleneck-macad-s0" in out  # what is ready
     assert not runs.exists()  # a dry run writes nothing

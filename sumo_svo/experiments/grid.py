@@ -15,7 +15,8 @@ A grid file (every key optional; the command line overrides it):
     train = true             # false: evaluate what exists (run folders, committed runs), train nothing
 
     [sources]                # neighbour-SVO sources evaluated besides each method's own (sumo-svo voi --sources);
-    truesvo = ["constant:0.5", "none", "recog:checkpoints/recog-{scenario}-full/best.pt"]   # {scenario}: the run's
+    truesvo = ["constant:0.5", "none", "recog:checkpoints/recog-{scenario}-s{seed}-full/best.pt"]
+                             # {scenario}, {seed}: the run's (each seed's policy has a recognition network of its own)
 
     [recipes.default]        # named `sumo-svo train --set` lists; "default" adds nothing to the names
     set = []
@@ -79,8 +80,8 @@ class Grid:
     agents: int = 20
     """Agents per evaluation episode."""
     sources: dict[str, list[str]] = field(default_factory=dict)
-    """Method -> neighbour-SVO sources evaluated besides the method's own ("{scenario}" becomes the run's
-    scenario name), each into <run>/voi/eval-<source>.csv on the same episodes."""
+    """Method -> neighbour-SVO sources evaluated besides the method's own ("{scenario}" and "{seed}" become
+    the run's scenario name and training seed), each into <run>/voi/eval-<source>.csv on the same episodes."""
     train: bool = True
     """False: nothing is trained: runs with neither a finished run folder nor a committed run of the same
     recipe are skipped (listed)."""
@@ -151,7 +152,7 @@ def run_sources(run: "Run") -> list[str]:
 
     method = get_method(run.method)
     own = ["true", "noise"] if method.training_source == "true" else [method.training_source]
-    extra = [s.format(scenario=Path(run.scenario).name) for s in run.grid.sources.get(run.method, [])]
+    extra = [s.format(scenario=Path(run.scenario).name, seed=run.seed) for s in run.grid.sources.get(run.method, [])]
     return own + [s for s in extra if s not in own]
 
 

@@ -7,8 +7,8 @@ The suite is a TOML file (grids/reproduce.toml):
     [table1]        a sweep grid (grid.py's keys): methods x scenarios x seeds, evaluated on paired episodes,
                     with [table1.sources] for the extra neighbour-SVO rows (Recog, noise, constant:0.5)
     [fig3]          methods, the training seed whose best.pt is drawn, episodes per shared SVO, values
-    [figs45]        the decision method and seed, the recognition variants {label = path with {scenario}},
-                    agent counts, episodes
+    [figs45]        the decision method and seed, the recognition variants {label = path with {scenario} and
+                    {seed}, the decision run's training seed}, agent counts, episodes
     [stage2]        with `train`: samples, updates, set (train-recog overrides) of the retrained networks
     [paper]         the paper's Table I, quoted: <scenario>.<label> = [success, crash, speed]
 
@@ -18,9 +18,11 @@ CSVs already hold them):
    evaluated, not trained; with `train`, every run is trained there first, committed ones ignored; the run
    folders of an earlier sweep given as `runs` are used as they are, their evaluations reused);
    With `train`, stage 2 follows: the recognition dataset collected from the [figs45] decision run just
-   trained and each [figs45] variant trained on it (runs/recog-<scenario>-{data,<variant>}), then the sweep
-   once more, which reuses every evaluation and adds the Recog rows with these networks (without `train`,
-   the networks of a `runs` folder that holds them for every scenario, else the committed ones);
+   trained and each [figs45] variant trained on it, and for every other training seed of that method the
+   variants Table I's sources name with {seed} (a network learns the one policy whose data it saw), each
+   into runs/recog-<scenario>-s<seed>-{data,<variant>}; then the sweep once more, which reuses every
+   evaluation and adds the Recog rows with these networks (without `train`, the networks of a `runs`
+   folder that holds them for every scenario and seed, else the committed ones);
 2. Fig. 3: `sumo-svo shared-svo` of each [fig3] method's run, and Figs. 4-5: `sumo-svo recog-curves` of the
    [figs45] decision run with every variant;
 3. the tables and figures from the CSVs: <out>/table1-<scenario>.md, fig3-<scenario>.{md,png},
@@ -113,10 +115,11 @@ class Suite:
 
     def with_networks(self, runs: Path, train: bool, checkpoints: Path | None = None) -> "Suite":
         """The suite with its recognition networks where this run of it finds them: with `train`, under `runs`
-        (stage 2 retrained on the decision run trained there: runs/recog-<scenario>-<variant>/best.pt); without,
-        there too where every scenario has a finished one trained on the data of the [figs45] checkpoint this
-        pass evaluates (the runs folder of an earlier `--train`), else the [figs45] paths (the committed
-        networks). Table I's sources that name a variant's network follow it."""
+        (stage 2 retrained on the decision runs trained there: runs/recog-<scenario>-s<seed>-<variant>/best.pt);
+        without, there too where every scenario and seed that needs one (`stage2_seeds`) has a finished one
+        trained on the data of the checkpoint this pass evaluates (the runs folder of an earlier `--train`),
+        else the [figs45] paths (the committed networks). Table I's sources that name a variant's network
+        follow it."""
         from ..config import RECOGNITION_VARIANTS as VARIANTS
 
         moved = {}
@@ -124,10 +127,11 @@ class Suite:
             if train and label not in VARIANTS:
                 raise ConfigError(f"[figs45.variants] {label!r}: with train, each label is the variant to train "
                                   f"(one of {list(VARIANTS)})")
-            trained = str(runs / f"recog-{{scenario}}-{label}" / "best.pt")
-            if train or all(_serves(Path(trained.format(scenario=Path(sc).name)),
-                                    best_checkpoint(_run(self, sc, self.figs45_method, self.figs45_seed), runs, checkpoints))
-                            for sc in self.table1.scenarios):
+            trained = str(runs / f"recog-{{scenario}}-s{'{seed}' if '{seed}' in template else self.figs45_seed}-{label}"
+                          / "best.pt")
+            if train or all(_serves(Path(trained.format(scenario=Path(sc).name, seed=seed)),
+                                    best_checkpoint(_run(self, sc, self.figs45_method, seed), runs, checkpoints))
+                            for sc in self.table1.scenarios for seed in self.stage2_seeds(label)):
                 moved[template] = trained
         if not moved:
             return self
@@ -135,6 +139,15 @@ class Suite:
                        for s in specs] for m, specs in self.table1.sources.items()}
         return dataclasses.replace(self, table1=dataclasses.replace(self.table1, sources=sources),
                                    figs45_variants={k: moved.get(v, v) for k, v in self.figs45_variants.items()})
+
+    def stage2_seeds(self, label: str) -> list[int]:
+        """The training seeds of the [figs45] method whose decision runs need the network of variant `label`:
+        the [figs45] seed (the figures), and every Table I seed when a Table I source of that method names
+        the variant's path with {seed} (one network per policy)."""
+        template = self.figs45_variants[label]
+        per_seed = "{seed}" in template and any(spec.partition(":")[2] == template
+                                                for spec in self.table1.sources.get(self.figs45_method, []))
+        return sorted({self.figs45_seed, *(self.table1.seeds if per_seed else [])})
 
     def trained_sources(self, runs: Path) -> set[str]:
         """Table I's sources (templates) that name a network stage 2 trains under `runs`."""
@@ -187,10 +200,11 @@ def _serves(network: Path, decision: Path | None) -> bool:
 
 @dataclass
 class Stage2:
-    """Where stage 2 of one scenario stands under `runs` (with `train`): its decision run, the dataset
-    collected from it, each variant's network."""
+    """Where stage 2 of one scenario and decision seed stands under `runs` (with `train`): its decision run,
+    the dataset collected from it, each variant's network."""
 
     scenario: str
+    seed: int
     decision: Path
     data: Path
     networks: dict[str, Path]
@@ -202,15 +216,30 @@ class Stage2:
     progress: dict[str, str] = field(default_factory=dict)
     """label ('dataset' or a variant) -> how far it is, in words."""
 
+    @property
+    def label(self) -> str:
+        return f"{self.scenario} s{self.seed}"
+
     @classmethod
-    def of(cls, suite: Suite, scenario: str, runs: Path) -> "Stage2":
+    def all(cls, suite: Suite, runs: Path) -> list["Stage2"]:
+        """Every scenario's, for each seed that needs a network (`Suite.stage2_seeds`), the [figs45] seed first."""
+        seeds = {label: suite.stage2_seeds(label) for label in suite.figs45_variants}
+        order = sorted({s for v in seeds.values() for s in v}, key=lambda s: (s != suite.figs45_seed, s))
+        return [cls.of(suite, scenario, runs, seed, [label for label in suite.figs45_variants if seed in seeds[label]])
+                for scenario in suite.table1.scenarios for seed in order]
+
+    @classmethod
+    def of(cls, suite: Suite, scenario: str, runs: Path, seed: int | None = None,
+           labels: list[str] | None = None) -> "Stage2":
         from ..checkpoint import sha256
         from .keep import read_json, unfinished
 
         name = Path(scenario).name
-        run = _run(suite, scenario, suite.figs45_method, suite.figs45_seed)
-        st = cls(name, runs / run.name / "best.pt", runs / f"recog-{name}-data",
-                 {label: runs / f"recog-{name}-{label}" for label in suite.figs45_variants})
+        seed = suite.figs45_seed if seed is None else seed
+        run = _run(suite, scenario, suite.figs45_method, seed)
+        prefix = f"recog-{name}-s{seed}-"
+        st = cls(name, seed, runs / run.name / "best.pt", runs / f"{prefix}data",
+                 {label: runs / f"{prefix}{label}" for label in (suite.figs45_variants if labels is None else labels)})
         why = unfinished(st.decision.parent) if (st.decision.parent / "config.json").exists() else "not trained"
         if why is not None:
             st.blocked = f"its decision run {_rel(st.decision.parent)} is {why} (see {_rel(runs / (run.name + '.log'))})"
@@ -220,7 +249,7 @@ class Stage2:
         recorded = (settings.get("decision") or {}).get("sha256")
         if recorded is not None and recorded != sha:
             st.blocked = (f"{_rel(st.data)} was collected from another {_rel(st.decision)} ({recorded[:12]}, now {sha[:12]}): "
-                          f"delete {_rel(runs / f'recog-{name}-')}* to collect from this one")
+                          f"delete {_rel(runs / prefix)}* to collect from this one")
             return st
         st.data_done = bool(manifest.get("complete")) and manifest.get("samples") == suite.stage2_samples  # collect's own rule (_complete)
         shards = len(list(st.data.glob("shard-*.npz")))
@@ -229,7 +258,7 @@ class Stage2:
             trained_on = (read_json(folder / "best.json").get("decision") or {}).get("sha256")
             if trained_on is not None and trained_on != sha:
                 st.blocked = (f"{_rel(folder)} was trained on another policy's data: delete "
-                              f"{_rel(runs / f'recog-{name}-')}* to train stage 2 on {_rel(st.decision)}")
+                              f"{_rel(runs / prefix)}* to train stage 2 on {_rel(st.decision)}")
                 return st
             left = unfinished(folder) if (folder / "best.json").exists() else "not started"
             if left is not None:
@@ -239,34 +268,34 @@ class Stage2:
 
 
 def stage2_tasks(suite: Suite, commands: Commands, out: Path, runs: Path) -> tuple[list[Task], dict[str, list[Task]], list[str]]:
-    """Phase 1b, with `train`: stage 2 on the [figs45] decision run of each scenario trained under `runs`: the
-    dataset (`collect`, into runs/recog-<scenario>-data), then each variant's network (`train-recog`, into
-    runs/recog-<scenario>-<variant>, where `Suite.with_networks` points the suite), both resumable; what is
-    finished is not started again. Returns the first tasks, the trainings that follow each collection, and
-    the scenarios where stage 2 cannot start (each a note; the caller counts them as failures)."""
+    """Phase 1b, with `train`: stage 2 on the decision runs trained under `runs` (`Stage2.all`): each one's
+    dataset (`collect`, into runs/recog-<scenario>-s<seed>-data), then each variant's network (`train-recog`,
+    into runs/recog-<scenario>-s<seed>-<variant>, where `Suite.with_networks` points the suite), both
+    resumable; what is finished is not started again. Returns the first tasks, the trainings that follow each
+    collection, and the stage 2 units that cannot start (each a note; the caller counts them as failures)."""
     cwd, tasks, follow_ups, blocked = os.getcwd(), [], {}, []
     logs = out.resolve() / "logs"
-    for scenario in suite.table1.scenarios:
-        st = Stage2.of(suite, scenario, runs)
+    for st in Stage2.all(suite, runs):
         if st.blocked:
-            blocked.append(f"stage 2, {st.scenario}: not run: {st.blocked}")
+            blocked.append(f"stage 2, {st.label}: not run: {st.blocked}")
             continue
         trainings = []
         for label in st.networks_left:
             argv = ["train-recog", "--data", str(st.data), "--variant", label, "--updates", str(suite.stage2_updates),
                     "--seed", str(suite.stage2_seed), "--out", str(st.networks[label]), "--resume", "--quiet",
                     *[x for s in suite.stage2_set for x in ("--set", s)]]
-            trainings.append(Task(f"stage2 {st.scenario} {label}", cli_task, (commands.main, argv, cwd),
-                                  log=str(logs / f"stage2-{st.scenario}-{label}.log")))
+            trainings.append(Task(f"stage2 {st.label} {label}", cli_task, (commands.main, argv, cwd),
+                                  log=str(logs / f"stage2-{st.scenario}-s{st.seed}-{label}.log")))
         if st.data_done:
             tasks += trainings
             continue
         # the checkpoint carries its environment (layout, horizon, ...); collect varies the agent count itself;
         # the path relative to the checkout, as the dataset's settings record it (a moved checkout still resumes)
+        scenario = next(sc for sc in suite.table1.scenarios if Path(sc).name == st.scenario)
         argv = ["collect", "--checkpoint", _rel(st.decision), "--scenario", scenario, "--samples", str(suite.stage2_samples),
                 "--workers", "1", "--out", str(st.data), "--quiet"]
-        collect = Task(f"stage2 {st.scenario} dataset", cli_task, (commands.main, argv, cwd),
-                       log=str(logs / f"stage2-{st.scenario}.log"))
+        collect = Task(f"stage2 {st.label} dataset", cli_task, (commands.main, argv, cwd),
+                       log=str(logs / f"stage2-{st.scenario}-s{st.seed}.log"))
         tasks.append(collect)
         follow_ups[collect.name] = trainings
     return tasks, follow_ups, blocked
@@ -309,7 +338,7 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
             tasks.append(Task(f"fig3 {run.name}", cli_task, (commands.main, argv, cwd), log=str(out / "logs" / f"fig3-{run.name}.log")))
         run = _run(suite, scenario, suite.figs45_method, suite.figs45_seed)
         ckpt = best_checkpoint(run, runs, checkpoints)
-        variants = {label: path.format(scenario=name) for label, path in suite.figs45_variants.items()}
+        variants = {label: path.format(scenario=name, seed=suite.figs45_seed) for label, path in suite.figs45_variants.items()}
         missing = [p for p in variants.values() if not Path(p).exists()]
         if not variants:
             notes.append(f"Figs. 4-5, {name}: not made (no [figs45] variants, or its method {suite.figs45_method} "
@@ -317,7 +346,8 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
             continue
         if ckpt is None or missing:
             notes.append(f"Figs. 4-5, {name}: " + (f"no {run.name}" if ckpt is None else
-                                                    f"recognition networks missing: {missing}; {remedy(name, _rel(ckpt))}"))
+                                                    f"recognition networks missing: {missing}; "
+                                                    f"{remedy(name, suite.figs45_seed, _rel(ckpt), list(variants))}"))
             continue
         argv = ["recog-curves", "--decision", str(ckpt), "--recog", *[f"{k}={v}" for k, v in variants.items()],
                 "--agents", *[str(a) for a in suite.figs45_agents], "--episodes", str(suite.figs45_episodes),
@@ -331,33 +361,38 @@ def table1_groups(suite: Suite, scenario: str, runs: Path, remedy: Callable[[str
                   ) -> tuple[dict[str, list[str]], list[str]]:
     """{row label: one evaluation CSV per training seed} of Table I for a scenario, and notes on its rows: one
     left out (a seed not evaluated), a Recog row whose network learned another policy's behaviour. `remedy`
-    (scenario, decision) -> how to make a missing network (default `recognition_remedy`)."""
+    (scenario, seed, decision, variants) -> how to make a missing network (default `recognition_remedy`)."""
     from ..voi import slug
 
     remedy = remedy or recognition_remedy
     groups, notes = {}, []
     for method in suite.table1.methods:
         label = LABELS.get(method, method)
-        run0 = _run(suite, scenario, method, suite.table1.seeds[0])
-        for k, source in enumerate(run_sources(run0)):
+        seeds = suite.table1.seeds
+        per_seed = [run_sources(_run(suite, scenario, method, s)) for s in seeds]  # {seed} differs from seed to seed
+        for k, source in enumerate(per_seed[0]):
+            sources = [specs[k] for specs in per_seed]
             if k == 0:  # the method's own evaluation
                 row = label
             elif source.startswith("recog"):
                 row = "Recog" if method == "truesvo" else f"{label}, neighbours {slug(source)}"
             else:
                 row = f"{label}, neighbours {source}"
-            csvs = [runs / _run(suite, scenario, method, s).name / "voi" / f"eval-{slug(source)}.csv" for s in suite.table1.seeds]
+            csvs = [runs / _run(suite, scenario, method, s).name / "voi" / f"eval-{slug(src)}.csv" for s, src in zip(seeds, sources)]
             if all(p.exists() for p in csvs):
                 groups[row] = [str(p) for p in csvs]
                 if source.startswith("recog"):  # every seed's: a network learns the one policy whose data it saw
-                    for seed, csv in zip(suite.table1.seeds, csvs):
-                        note = recognition_provenance(f"{row} (training seed {seed})", Path(source.split(":", 1)[1]),
-                                                      csv, Path(scenario).name)
+                    for seed, src, csv in zip(seeds, sources, csvs):
+                        note = recognition_provenance(f"{row} (training seed {seed})", Path(src.split(":", 1)[1]),
+                                                      csv, Path(scenario).name, seed)
                         if note:
                             notes.append(note)
-            elif missing_networks([source]):
-                notes.append(f"{row}: its network {source.partition(':')[2]} does not exist yet: "
-                             + remedy(Path(scenario).name, f"the {suite.figs45_method} seed-{suite.figs45_seed} checkpoint"))
+            elif missing_networks(sources):
+                for seed, src in zip(seeds, sources):
+                    if missing_networks([src]):
+                        notes.append(f"{row} (training seed {seed}): its network {src.partition(':')[2]} does not exist "
+                                     "yet: " + remedy(Path(scenario).name, seed, f"the {method} seed-{seed} checkpoint",
+                                                      _variants_named(suite, src.partition(':')[2], Path(scenario).name, seed)))
             else:
                 missing = [s for s, p in zip(suite.table1.seeds, csvs) if not p.exists()]
                 notes.append(f"{row}: no evaluation of training seed(s) {missing} (not trained here and not committed "
@@ -365,7 +400,13 @@ def table1_groups(suite: Suite, scenario: str, runs: Path, remedy: Callable[[str
     return groups, notes
 
 
-def recognition_provenance(row: str, network: Path, evaluation: Path, scenario: str) -> str | None:
+def _variants_named(suite: Suite, path: str, scenario: str, seed: int) -> list[str] | None:
+    """The [figs45] variants whose network `path` is for this scenario and seed (None: not one of theirs)."""
+    found = [label for label, t in suite.figs45_variants.items() if t.format(scenario=scenario, seed=seed) == path]
+    return found or None
+
+
+def recognition_provenance(row: str, network: Path, evaluation: Path, scenario: str, seed: int = 0) -> str | None:
     """A note when the recognition `network` of a Table I row was not trained on data of the decision policy
     that `evaluation` (one training seed's) evaluated: stage 2 is meant to learn the behaviour of the
     stage-1 policy it serves, and a network of another seed's policy does not transfer (docs/RESULTS.md,
@@ -375,9 +416,11 @@ def recognition_provenance(row: str, network: Path, evaluation: Path, scenario: 
     from ..metrics import read_metadata
 
     try:
-        recorded = read_manifest(network).get("decision") or {}
+        manifest = read_manifest(network)
     except CheckpointError:
         return None
+    recorded = manifest.get("decision") or {}
+    variant = (manifest.get("model") or {}).get("variant")
     evaluated = read_metadata(evaluation)
     if recorded.get("sha256") and recorded.get("sha256") == evaluated.get("checkpoint_sha256"):
         return None
@@ -391,22 +434,31 @@ def recognition_provenance(row: str, network: Path, evaluation: Path, scenario: 
     return (f"{row}: its network {network} was trained on data of {source} (SHA-256 {str(recorded.get('sha256'))[:12]}), "
             f"not of the policy it serves here, {evaluated.get('checkpoint', evaluation)} "
             f"({str(evaluated.get('checkpoint_sha256'))[:12]}): "
-            + recognition_remedy(scenario, evaluated.get("checkpoint", "that checkpoint")))
+            + recognition_remedy(scenario, seed, evaluated.get("checkpoint", "that checkpoint"),
+                                 [variant] if variant else None))
 
 
-def _remedy(out: Path, train: bool) -> Callable[[str, str], str]:
+def _remedy(out: Path, train: bool) -> Callable[..., str]:
     """How to make a missing network in this pass: with `train`, stage 2 is this command's own step."""
     if not train:
         return recognition_remedy
-    return lambda scenario, decision: (f"stage 2 did not finish it: run the same `reproduce --train` again (its logs: "
-                                       f"{_rel(out / 'logs')}/stage2-{scenario}*.log)")
+    return lambda scenario, seed, decision, variants=None: (
+        f"stage 2 did not finish it: run the same `reproduce --train` again (its logs: "
+        f"{_rel(out / 'logs')}/stage2-{scenario}-s{seed}*.log)")
 
 
-def recognition_remedy(scenario: str, decision: str) -> str:
-    """How to make the network a Table I row or Figs. 4-5 need: stage 2 on the decision checkpoint, kept
-    where the suite looks for it."""
-    return (f"`make recog-{scenario} DECISION={decision}`, then `sumo-svo keep runs/recog-{scenario}-full "
-            f"runs/recog-{scenario}-wo-map runs/recog-{scenario}-wo-attention` (into checkpoints/)")
+def recognition_remedy(scenario: str, seed: int, decision: str, variants: list[str] | None = None) -> str:
+    """How to make the network(s) a Table I row or Figs. 4-5 need: stage 2 on the decision checkpoint of that
+    training seed (`make recog`'s outputs are runs/recog-<scenario>-s<seed>-<variant>), kept where the
+    committed suite looks for them."""
+    from ..config import RECOGNITION_VARIANTS
+
+    variants = list(variants or RECOGNITION_VARIANTS)
+    only = ""
+    if sorted(variants) != sorted(RECOGNITION_VARIANTS):
+        only = f" VARIANTS={variants[0]}" if len(variants) == 1 else f' VARIANTS="{" ".join(variants)}"'
+    kept = " ".join(f"runs/recog-{scenario}-s{seed}-{v}" for v in variants)
+    return f"`make recog-{scenario} SEED={seed}{only} DECISION={decision}`, then `sumo-svo keep {kept}` (into checkpoints/)"
 
 
 def paper_table(suite: Suite, scenario: str) -> str | None:
@@ -472,7 +524,7 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
                 decision = read_metadata(curves).get("decision", "that checkpoint")
                 notes.append(f"Figs. 4-5, {name}: the network(s) {other} were trained on data of another decision policy "
                              f"than {decision}, whose episodes they are scored on (recog-curves' metadata): "
-                             + recognition_remedy(name, decision))
+                             + recognition_remedy(name, suite.figs45_seed, decision))
             df = read_curves(curves)
             put(out / f"figs45-{name}.md", curves_summary(df))
             plot_curves(df, out / f"figs45-{name}.png")
@@ -552,9 +604,11 @@ def print_plan(suite: Suite, out: Path, train: bool, file=None, runs: Path | Non
     print(f"figs 4-5: {suite.figs45_method} seed {suite.figs45_seed}, variants {list(suite.figs45_variants)}, "
           f"agents {suite.figs45_agents}, {suite.figs45_episodes} episodes", file=file)
     if train and suite.figs45_variants:
-        print(f"stage 2 (after Table I's trainings): {suite.stage2_samples:,} samples collected from {suite.figs45_method} "
-              f"seed {suite.figs45_seed} of each scenario, then {list(suite.figs45_variants)} for up to "
-              f"{suite.stage2_updates:,} updates each; Table I's Recog rows and Figs. 4-5 use these networks", file=file)
+        per_seed = {label: suite.stage2_seeds(label) for label in suite.figs45_variants}
+        print(f"stage 2 (after Table I's trainings): {suite.stage2_samples:,} samples collected from each {suite.figs45_method} "
+              f"run that needs a network, in each scenario, then for up to {suite.stage2_updates:,} updates each "
+              + ", ".join(f"{label} on seed(s) {seeds}" for label, seeds in per_seed.items())
+              + "; Table I's Recog rows and Figs. 4-5 use these networks", file=file)
 
 
 def print_status(suite: Suite, commands: Commands, out: Path, checkpoints: str | Path | None, train: bool,
@@ -576,10 +630,9 @@ def print_status(suite: Suite, commands: Commands, out: Path, checkpoints: str |
                                                                commands.train_config)), file=file)
     if train and suite.figs45_variants:
         print("\nStage 2 (after Table I's trainings; then the Recog rows):", file=file)
-        for scenario in suite.table1.scenarios:
-            st = Stage2.of(suite, scenario, runs)
-            print(f"- {st.scenario}: " + (f"waits: {st.blocked}" if st.blocked else
-                                          "; ".join(f"{k} {v}" for k, v in st.progress.items())), file=file)
+        for st in Stage2.all(suite, runs):
+            print(f"- {st.label}: " + (f"waits: {st.blocked}" if st.blocked else
+                                       "; ".join(f"{k} {v}" for k, v in st.progress.items())), file=file)
     tasks, notes = figure_tasks(suite, commands, out, runs.resolve(), ckpts, train)
     if train:  # what stage 2 will train is not missing
         notes = [n for n in notes if "recognition networks missing" not in n]

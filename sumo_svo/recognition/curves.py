@@ -62,7 +62,7 @@ def parse_variants(items: list[str]) -> dict[str, str]:
         label, sep, path = item.partition("=")
         label, path = label.strip(), path.strip()
         if not sep or not label or not path:
-            raise ConfigError(f"--recog {item!r}: give LABEL=PATH, e.g. full=checkpoints/recog-merge-full/best.pt")
+            raise ConfigError(f"--recog {item!r}: give LABEL=PATH, e.g. full=checkpoints/recog-merge-s0-full/best.pt")
         if label in out:
             raise ConfigError(f"--recog: label {label!r} given twice")
         out[label] = path
