@@ -117,12 +117,13 @@ reproduce: $(STAMP)  ## the paper's suite (grids/reproduce.toml): Table I, Fig. 
 sweep-quick: $(STAMP)  ## `sumo-svo sweep --quick`: truesvo and macad on the bottleneck at tiny budgets, trained and evaluated in a few minutes (runs/*-quick-s0)
 	$(VENV)/bin/sumo-svo sweep --quick $(ARGS)
 
-recog: $(STAMP)  ## stage 2 on SCENARIO from DECISION (TrueSVO seed SEED): collect SAMPLES, train VARIANTS (the 3 recognition variants), evaluate Recog vs the controls
+recog: $(STAMP)  ## stage 2 on SCENARIO from DECISION (TrueSVO seed SEED): collect SAMPLES, train VARIANTS (the 3 recognition variants), evaluate Recog (the full network) vs the controls
 	$(VENV)/bin/sumo-svo collect --checkpoint $(DECISION) --scenario $(SCENARIO) --samples $(SAMPLES) --workers $(WORKERS) --out $(RECOG_DATA)
 	for v in $(VARIANTS); do \
 	  $(VENV)/bin/sumo-svo train-recog --data $(RECOG_DATA) --variant $$v --updates $(RECOG_UPDATES) --out $(RECOG_OUT)-$$v --resume || exit 1; done
-	$(VENV)/bin/sumo-svo voi --checkpoint $(DECISION) --scenario $(SCENARIO) --episodes $(EPISODES) --agents 20 --seed $(EVAL_SEED) \
-	  --sources true recog:$(RECOG_OUT)-full/best.pt recog-mean:$(RECOG_OUT)-full/best.pt constant:0.5 noise none --reuse --out $(RECOG_OUT)-voi
+	$(if $(filter full,$(VARIANTS)),$(VENV)/bin/sumo-svo voi --checkpoint $(DECISION) --scenario $(SCENARIO) --episodes $(EPISODES) --agents 20 --seed $(EVAL_SEED) \
+	  --sources true recog:$(RECOG_OUT)-full/best.pt recog-mean:$(RECOG_OUT)-full/best.pt constant:0.5 noise none --reuse --out $(RECOG_OUT)-voi,\
+	  @echo "make recog: no full network in VARIANTS=$(VARIANTS), so no Recog evaluation")
 
 recog-bottleneck:  ## `make recog` on the bottleneck (SEED=1 VARIANTS=full: seed 1's network for Table I; DECISION=... another checkpoint)
 	$(MAKE) recog SCENARIO=bottleneck

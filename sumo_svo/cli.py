@@ -805,7 +805,7 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--out", help="output folder (default out/reproduce, out/reproduce-quick with --quick)")
     p.add_argument("--quick", action="store_true", help="a smoke run of a few minutes: one scenario and seed, tiny evaluations")
     p.add_argument("--train", action="store_true", help="train every run first (into OUT/runs; committed runs ignored), then stage 2 on the "
-                   "[figs45] run just trained (the recognition dataset and each variant, OUT/runs/recog-*)")
+                   "TrueSVO runs just trained (each seed's recognition dataset and networks, OUT/runs/recog-*)")
     p.add_argument("--scenarios", nargs="+", help="only these scenarios")
     p.add_argument("--methods", nargs="+", help="only these methods")
     p.add_argument("--checkpoints", default="checkpoints", help="the committed runs evaluated without --train")

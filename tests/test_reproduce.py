@@ -31,6 +31,15 @@ def test_the_committed_suite_names_the_papers_experiments():
     assert suite.paper["merge"]["TrueSVO"] == [82.9, 17.2, 60.0]  # quoted from the paper's Table I
     quick = suite.quick(train=True)
     assert quick.table1.seeds == [0] and quick.table1.steps == 300 and quick.fig3_values == [0.0, 0.5, 1.0]
+    # every seed's TrueSVO has its own full network (Table I's Recog row); the ablations serve the figures' seed
+    assert suite.stage2_seeds("full") == [0, 1, 2] and suite.stage2_seeds("wo-map") == suite.stage2_seeds("wo-attention") == [0]
+    import io
+
+    from sumo_svo.experiments.reproduce import print_plan
+
+    plan = io.StringIO()
+    print_plan(suite, Path("out"), train=True, file=plan)
+    assert "full on seed(s) [0, 1, 2], wo-map on seed(s) [0], wo-attention on seed(s) [0]" in plan.getvalue()
 
 
 def test_a_bad_suite_file_says_what_is_wrong(tmp_path):
@@ -255,6 +264,31 @@ def test_stage_two_waits_for_a_finished_decision_run_and_refuses_another_policys
     assert [t.name for t in tasks] == [] and len(blocked) == 1
     assert "was collected from another runs/bottleneck-truesvo-s0/best.pt" in blocked[0]
     assert "delete runs/recog-bottleneck-s0-* to collect from this one" in blocked[0]
+
+
+def test_table_one_says_which_seeds_network_is_missing_and_how_to_make_it(tmp_path, monkeypatch):
+    from sumo_svo.experiments.reproduce import table1_groups
+
+    monkeypatch.chdir(tmp_path)
+    grid = Grid(methods=["truesvo"], scenarios=["bottleneck"], seeds=[0, 1, 2],
+                sources={"truesvo": ["recog:nets/recog-{scenario}-s{seed}-full/best.pt"]})
+    suite = Suite(grid, fig3_methods=[], figs45_variants={"full": "nets/recog-{scenario}-s{seed}-full/best.pt"}).validate()
+    runs = Path("runs")
+    for seed in (0, 1, 2):
+        voi = runs / grid.runs()[seed].name / "voi"
+        voi.mkdir(parents=True)
+        for source in ("true", "noise"):
+            (voi / f"eval-{source}.csv").write_text("episode\n0\n")
+    for seed in (0, 2):  # seed 0's network exists and was evaluated; seed 2's exists, its evaluation failed
+        (Path("nets") / f"recog-bottleneck-s{seed}-full").mkdir(parents=True)
+        (Path("nets") / f"recog-bottleneck-s{seed}-full" / "best.pt").write_bytes(b"net")
+    (runs / grid.runs()[0].name / "voi" / "eval-recog-recog-bottleneck-s0-full.csv").write_text("episode\n0\n")
+    groups, notes = table1_groups(suite, "bottleneck", runs)
+    assert "Recog" not in groups and len(notes) == 2, notes  # no row from some seeds only
+    assert notes[0] == ("Recog (training seed 1): its network nets/recog-bottleneck-s1-full/best.pt does not exist yet: "
+                        "`make recog-bottleneck SEED=1 VARIANTS=full`, then `sumo-svo keep runs/recog-bottleneck-s1-full` "
+                        "(into checkpoints/)")  # a command that runs: the Makefile's DECISION is TrueSVO seed 1's
+    assert notes[1].startswith("Recog: no evaluation of training seed(s) [2]")
 
 
 def test_table_one_notes_a_recog_row_whose_network_learned_another_policy(tmp_path):

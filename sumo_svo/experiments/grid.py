@@ -140,7 +140,7 @@ class Grid:
 
     def runs(self) -> list["Run"]:
         """The grid's runs, scenario by scenario, recipe, seed, then method (the sweep's tie order: trainings
-        with more decisions left start first, sweep.plan)."""
+        stopped part-way start first, the fewest decisions left first, sweep.plan)."""
         return [Run(sc, m, seed, recipe, self) for sc in self.scenarios for recipe in self.recipes
                 for seed in self.seeds for m in self.methods]
 

@@ -67,7 +67,8 @@ class Suite:
     """Episode k of the recognition curves uses this + k: past the seeds 0-289 the recognition datasets
     were collected on, so the curves never score a network on its own training episodes."""
     stage2_samples: int = 800_000
-    """With `train`: the recognition dataset collected from the [figs45] decision run (the authors' size)."""
+    """With `train`: each recognition dataset, collected from a decision run of the [figs45] method (the
+    authors' size)."""
     stage2_updates: int = 150_000
     """With `train`: the budget of each recognition variant (the authors' about 150,000; early stop on the
     validation error)."""
@@ -340,6 +341,7 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
         ckpt = best_checkpoint(run, runs, checkpoints)
         variants = {label: path.format(scenario=name, seed=suite.figs45_seed) for label, path in suite.figs45_variants.items()}
         missing = [p for p in variants.values() if not Path(p).exists()]
+        missing_labels = [label for label, p in variants.items() if p in missing]
         if not variants:
             notes.append(f"Figs. 4-5, {name}: not made (no [figs45] variants, or its method {suite.figs45_method} "
                          "left out of --methods)")
@@ -347,7 +349,7 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
         if ckpt is None or missing:
             notes.append(f"Figs. 4-5, {name}: " + (f"no {run.name}" if ckpt is None else
                                                     f"recognition networks missing: {missing}; "
-                                                    f"{remedy(name, suite.figs45_seed, _rel(ckpt), list(variants))}"))
+                                                    f"{remedy(name, suite.figs45_seed, _rel(ckpt), missing_labels)}"))
             continue
         argv = ["recog-curves", "--decision", str(ckpt), "--recog", *[f"{k}={v}" for k, v in variants.items()],
                 "--agents", *[str(a) for a in suite.figs45_agents], "--episodes", str(suite.figs45_episodes),
@@ -357,7 +359,7 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
     return tasks, notes
 
 
-def table1_groups(suite: Suite, scenario: str, runs: Path, remedy: Callable[[str, str], str] | None = None
+def table1_groups(suite: Suite, scenario: str, runs: Path, remedy: Callable[..., str] | None = None
                   ) -> tuple[dict[str, list[str]], list[str]]:
     """{row label: one evaluation CSV per training seed} of Table I for a scenario, and notes on its rows: one
     left out (a seed not evaluated), a Recog row whose network learned another policy's behaviour. `remedy`
@@ -387,16 +389,24 @@ def table1_groups(suite: Suite, scenario: str, runs: Path, remedy: Callable[[str
                                                       csv, Path(scenario).name, seed)
                         if note:
                             notes.append(note)
-            elif missing_networks(sources):
-                for seed, src in zip(seeds, sources):
-                    if missing_networks([src]):
-                        notes.append(f"{row} (training seed {seed}): its network {src.partition(':')[2]} does not exist "
-                                     "yet: " + remedy(Path(scenario).name, seed, f"the {method} seed-{seed} checkpoint",
-                                                      _variants_named(suite, src.partition(':')[2], Path(scenario).name, seed)))
             else:
-                missing = [s for s, p in zip(suite.table1.seeds, csvs) if not p.exists()]
-                notes.append(f"{row}: no evaluation of training seed(s) {missing} (not trained here and not committed "
-                             "at this recipe: `make reproduce TRAIN=1`, or a failed evaluation: see logs/)")
+                unevaluated = []
+                for seed, src, csv in zip(seeds, sources, csvs):
+                    if csv.exists():
+                        continue
+                    if missing_networks([src]):
+                        path = src.partition(":")[2]
+                        run = _run(suite, scenario, method, seed)
+                        # the Makefile's default DECISION is TrueSVO's run of that seed; another method's is named
+                        decision = None if method == "truesvo" else _rel(runs / run.name / "best.pt")
+                        notes.append(f"{row} (training seed {seed}): its network {path} does not exist yet: "
+                                     + remedy(Path(scenario).name, seed, decision,
+                                              _variants_named(suite, path, Path(scenario).name, seed)))
+                    else:
+                        unevaluated.append(seed)
+                if unevaluated:
+                    notes.append(f"{row}: no evaluation of training seed(s) {unevaluated} (not trained here and not "
+                                 "committed at this recipe: `make reproduce TRAIN=1`, or a failed evaluation: see logs/)")
     return groups, notes
 
 
@@ -447,18 +457,19 @@ def _remedy(out: Path, train: bool) -> Callable[..., str]:
         f"{_rel(out / 'logs')}/stage2-{scenario}-s{seed}*.log)")
 
 
-def recognition_remedy(scenario: str, seed: int, decision: str, variants: list[str] | None = None) -> str:
+def recognition_remedy(scenario: str, seed: int, decision: str | None, variants: list[str] | None = None) -> str:
     """How to make the network(s) a Table I row or Figs. 4-5 need: stage 2 on the decision checkpoint of that
     training seed (`make recog`'s outputs are runs/recog-<scenario>-s<seed>-<variant>), kept where the
     committed suite looks for them."""
     from ..config import RECOGNITION_VARIANTS
 
-    variants = list(variants or RECOGNITION_VARIANTS)
+    variants = [v for v in (variants or []) if v in RECOGNITION_VARIANTS] or list(RECOGNITION_VARIANTS)
     only = ""
     if sorted(variants) != sorted(RECOGNITION_VARIANTS):
         only = f" VARIANTS={variants[0]}" if len(variants) == 1 else f' VARIANTS="{" ".join(variants)}"'
     kept = " ".join(f"runs/recog-{scenario}-s{seed}-{v}" for v in variants)
-    return f"`make recog-{scenario} SEED={seed}{only} DECISION={decision}`, then `sumo-svo keep {kept}` (into checkpoints/)"
+    given = f" DECISION={decision}" if decision else ""  # None: the Makefile's, checkpoints/<scenario>-truesvo-s<seed>/best.pt
+    return f"`make recog-{scenario} SEED={seed}{only}{given}`, then `sumo-svo keep {kept}` (into checkpoints/)"
 
 
 def paper_table(suite: Suite, scenario: str) -> str | None:
@@ -524,7 +535,7 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
                 decision = read_metadata(curves).get("decision", "that checkpoint")
                 notes.append(f"Figs. 4-5, {name}: the network(s) {other} were trained on data of another decision policy "
                              f"than {decision}, whose episodes they are scored on (recog-curves' metadata): "
-                             + recognition_remedy(name, suite.figs45_seed, decision))
+                             + recognition_remedy(name, suite.figs45_seed, decision, other))
             df = read_curves(curves)
             put(out / f"figs45-{name}.md", curves_summary(df))
             plot_curves(df, out / f"figs45-{name}.png")

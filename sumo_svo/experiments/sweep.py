@@ -151,7 +151,8 @@ def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers:
         if absent:  # the other sources are still evaluated; the missing network's row waits for it
             sources = [s for s in sources if s not in absent]
             notes.append((run.group, f"{run.name}: {', '.join(absent)} not evaluated: no such network file (train it "
-                                     "with `make recog-<scenario> SEED=<seed>` and keep it there with `sumo-svo keep`)"))
+                                     f"with `make recog-{Path(run.scenario).name} SEED={run.seed}` (VARIANTS= the "
+                                     "variants it lacks) and keep it there with `sumo-svo keep`)"))
             _say(f"{run.name}: not evaluating {', '.join(absent)} (no such network file)")
         voi = folder / "voi"
         # --svo only when the grid names one: under the default (random) a method whose own SVO distribution is
