@@ -42,3 +42,20 @@ def test_the_table_refuses_unpaired_folders_and_missing_files(tmp_path):
         shared_svo_table([f"a={tmp_path / 'a'}", f"b={tmp_path / 'b'}"], reference="a", resamples=200)
     with pytest.raises(ConfigError, match="no eval-svo"):
         read_folder(tmp_path)
+
+
+def test_a_fixed_svo_leaves_the_rest_of_an_episode_the_same_at_every_value():
+    """The episode's generator after the SVO draw (spawn jitter, speeds, SUMO's seed) is the same for every
+    fixed value, so Fig. 3's points are paired; a normal uses the draws of `random` (copo-fixed stays paired
+    with Table I), while a fixed value draws nothing, so its spawns are not those of a random-SVO episode."""
+    import numpy as np
+
+    from sumo_svo.config import EnvConfig
+
+    def after(svo: str) -> float:
+        rng = np.random.default_rng(7)
+        EnvConfig(svo=svo).draw_svo(rng, 20)
+        return float(rng.uniform())
+
+    assert after("0.0") == after("0.5") == after("1.0")
+    assert after("normal:0.8,0.05") == after("random") != after("0.5")
