@@ -97,7 +97,9 @@ class RewardConfig:
     own_penalty: str = "full"
     """How the agent's own crash penalty enters R_i: "full" (paid in full whatever its SVO; the SVO mixes
     the speed terms and the neighbours' rewards) or "mixed" (weighted by cos(pi/2 phi) like the rest of
-    r_i: the paper's formula as written). See reward.py for why "full" is the default."""
+    r_i: the paper's formula as written). See reward.py for why "full" is the default. It rules copo-fixed's
+    group mean the same way: "full" keeps the agent's own crash penalty out of the mean it shares with its
+    neighbours; "mixed" divides it among them (the authors' form; docs/copo.md)."""
 
 
 @dataclass

@@ -246,7 +246,7 @@ class SVOEnv:
         own = parts["collision"] + parts["departure"] if cfg.reward.own_penalty == "full" else None
         reward, r_s = svo_mix(parts["total"], self.svo, nbr, cfg.reward.no_neighbour, own, cfg.reward.include_self)
         reward = np.where(acting, reward, 0.0)
-        team = team_terms(parts["total"], nbr, acting)  # copo-fixed's group mean and CoPO's global mean
+        team = team_terms(parts["total"], nbr, acting, own)  # copo-fixed's group mean and CoPO's global mean
 
         terminated = (outcome.crash | outcome.arrived | removed) & acting
         truncated = acting & ~terminated & (self.t >= cfg.horizon)

@@ -71,8 +71,9 @@ register(Method(
 
 
 register(Method(
-    "copo-fixed", "the paper's CoPO row as the authors' code runs it: learns from the mean reward of itself and its "
-    "learned neighbours within d; sees only its own SVO, redrawn every decision from a fixed normal (bottleneck "
+    "copo-fixed", "the paper's CoPO row after the authors' code: learns from the mean reward of itself and its "
+    "learned neighbours within d (its own crash penalty paid in full, as for the SVO methods, unless "
+    "env.reward.own_penalty=mixed: the authors' form); sees only its own SVO, redrawn every decision from a fixed normal (bottleneck "
     "N(0.8, 0.05), merge N(0.5, 0.05)); no learned coordination factor, no extra critics",
     ego_svo=True, training_source="none", reward=lambda t: t["group_mean"],
     env_settings={"bottleneck": ("svo=normal:0.8,0.05", "svo_redraw=true"),

@@ -76,12 +76,18 @@ def svo_mix(
     return mixed, r_s
 
 
-def team_terms(r: np.ndarray, neighbours: np.ndarray, acting: np.ndarray) -> dict[str, np.ndarray]:
+def team_terms(r: np.ndarray, neighbours: np.ndarray, acting: np.ndarray,
+               own_penalty: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """The team rewards of a step, (N,) each and 0 for agents not acting, from the individual rewards r (N,),
     the (N, N) neighbour mask (j != i) and the acting mask:
     - "group_mean": the mean r over the agent and its neighbours within d (copo-fixed learns from it);
-    - "global_mean": the mean r over every acting agent (CoPO's global reward r^G)."""
+      with `own_penalty` c (N,) (`reward.own_penalty="full"`, the default) the agent pays its own c in full
+      and only the rest of its r enters the mean, (sum_j r_j + r_i - c_i) / (n_i + 1) + c_i: the SVO
+      methods' rule, svo_mix at phi = 1 with the agent in its set. Under "mixed" (the authors' form) its
+      own crash is divided among its neighbours like everything else;
+    - "global_mean": the mean r over every acting agent (CoPO's global reward r^G), never altered."""
     acting = np.asarray(acting, dtype=bool)
-    group = (neighbours.astype(float) @ r + r) / (neighbours.sum(axis=1) + 1.0)
+    c = np.zeros_like(r) if own_penalty is None else own_penalty
+    group = (neighbours.astype(float) @ r + r - c) / (neighbours.sum(axis=1) + 1.0) + c
     glob = float(r[acting].mean()) if acting.any() else 0.0
     return {"group_mean": np.where(acting, group, 0.0), "global_mean": np.where(acting, glob, 0.0)}

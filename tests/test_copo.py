@@ -87,6 +87,15 @@ def test_team_terms_on_a_hand_computed_three_agent_step():
     terms = team_terms(r, nbr, np.array([True, True, True]))
     assert terms["group_mean"].tolist() == pytest.approx([1.5, 1.5, 4.0])
     assert terms["global_mean"].tolist() == pytest.approx([7 / 3] * 3)
+    # With the own penalty paid in full (reward.own_penalty="full"): agent 0 crashed (c = -5 inside r = 1 - 5).
+    crashed = np.array([-4.0, 2.0, 4.0])
+    c = np.array([-5.0, 0.0, 0.0])
+    terms = team_terms(crashed, nbr, np.array([True, True, True]), own_penalty=c)
+    assert terms["group_mean"].tolist() == pytest.approx([(2.0 + 1.0) / 2 - 5.0, (-4.0 + 2.0) / 2, 4.0])
+    assert terms["global_mean"].tolist() == pytest.approx([2 / 3] * 3)  # the global mean is never altered
+    # It is svo_mix at phi = 1 with the agent in its own set.
+    mixed, _ = svo_mix(crashed, np.ones(3), nbr, own_penalty=c, include_self=True)
+    assert mixed.tolist() == pytest.approx(terms["group_mean"].tolist())
     # CoPO's neighbour reward: the neighbours' mean, 0 with none (no_neighbour="zero").
     _, r_nei = svo_mix(r, np.zeros(3), nbr, no_neighbour="zero")
     assert r_nei.tolist() == pytest.approx([2.0, 1.0, 0.0])

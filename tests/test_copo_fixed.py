@@ -3,7 +3,7 @@ decision, the group-mean reward, the method's own environment settings."""
 import numpy as np
 import pytest
 
-from sumo_svo.config import ConfigError, EnvConfig
+from sumo_svo.config import ConfigError, EnvConfig, RewardConfig
 from sumo_svo.methods import get_method, training_env_settings
 from sumo_svo.reward import neighbour_mask
 
@@ -64,6 +64,32 @@ def test_the_group_mean_is_the_mean_reward_of_the_agent_and_its_neighbours(make_
     for i in np.flatnonzero(res.active):
         group = [i, *np.flatnonzero(nbr[i])]
         assert terms["group_mean"][i] == pytest.approx(np.mean(terms["total"][group]))
+
+
+@pytest.mark.sumo
+@pytest.mark.parametrize("own_penalty", ["full", "mixed"])
+def test_the_group_mean_keeps_the_agents_own_crash_penalty_out_of_the_mean_unless_mixed(make_env, own_penalty):
+    """reward.own_penalty="full" (the default): an agent pays its own collision and departure penalties in full,
+    only the rest of its r is shared with its neighbours; "mixed" (the authors' form): all of r is shared."""
+    env = make_env(scenario="bottleneck", n_agents=8, reward=RewardConfig(own_penalty=own_penalty))
+    env.reset(seed=2)
+    for _ in range(10):  # full throttle, full lock: agents leave the road within a few steps
+        res = env.step(np.ones((8, 2)))
+        terms = res.info["reward_terms"]
+        own = terms["collision"] + terms["departure"]
+        if (own[res.active] != 0).any():
+            break
+    else:
+        pytest.fail("no agent crashed: the check below would not test the own penalty")
+    nbr = neighbour_mask(env.dynamics.poses[:, :2], res.active, env.cfg.reward.neighbour_distance)
+    for i in np.flatnonzero(res.active):
+        group = [i, *np.flatnonzero(nbr[i])]
+        if own_penalty == "full":
+            shared = terms["total"][group] - np.where(np.array(group) == i, own[i], 0.0)
+            expected = np.mean(shared) + own[i]
+        else:
+            expected = np.mean(terms["total"][group])
+        assert terms["group_mean"][i] == pytest.approx(expected)
 
 
 def test_copo_fixed_trains_under_its_scenario_settings_unless_told():
