@@ -32,6 +32,11 @@ RECOG_UPDATES ?= 150000
 VARIANTS ?= full wo-map wo-attention
 RECOG_DATA ?= data/$(SCENARIO)-s$(SEED)
 RECOG_OUT ?= runs/recog-$(SCENARIO)-s$(SEED)
+# Networks kept with `sumo-svo keep` (checkpoints/recog-SCENARIO-sSEED-VARIANT): `make recog` trains only the
+# variants not kept there (and collects only if one is left), and evaluates Recog on the kept full network if any.
+RECOG_KEPT ?= checkpoints/$(notdir $(RECOG_OUT))
+RECOG_TODO = $(strip $(foreach v,$(VARIANTS),$(if $(wildcard $(RECOG_KEPT)-$(v)/best.pt),,$(v))))
+RECOG_FULL = $(firstword $(wildcard $(RECOG_KEPT)-full/best.pt) $(RECOG_OUT)-full/best.pt)
 
 .PHONY: reproduce calibrate help install test test-fast test-all networks check-networks rollout render bench train-bottleneck train-merge eval voi check-checkpoint seeds sweep-quick recog recog-bottleneck recog-merge clean
 
@@ -117,12 +122,14 @@ reproduce: $(STAMP)  ## the paper's suite (grids/reproduce.toml): Table I, Fig. 
 sweep-quick: $(STAMP)  ## `sumo-svo sweep --quick`: truesvo and macad on the bottleneck at tiny budgets, trained and evaluated in a few minutes (runs/*-quick-s0)
 	$(VENV)/bin/sumo-svo sweep --quick $(ARGS)
 
-recog: $(STAMP)  ## stage 2 on SCENARIO from DECISION (TrueSVO seed SEED): collect SAMPLES, train VARIANTS (the 3 recognition variants), evaluate Recog (the full network) vs the controls
-	$(VENV)/bin/sumo-svo collect --checkpoint $(DECISION) --scenario $(SCENARIO) --samples $(SAMPLES) --workers $(WORKERS) --out $(RECOG_DATA)
-	for v in $(VARIANTS); do \
-	  $(VENV)/bin/sumo-svo train-recog --data $(RECOG_DATA) --variant $$v --updates $(RECOG_UPDATES) --out $(RECOG_OUT)-$$v --resume || exit 1; done
+recog: $(STAMP)  ## stage 2 on SCENARIO from DECISION (TrueSVO seed SEED): collect SAMPLES, train VARIANTS (the 3 recognition variants) not yet kept in checkpoints/, evaluate Recog (the full network) vs the controls
+	@for v in $(filter-out $(RECOG_TODO),$(VARIANTS)); do \
+	  echo "make recog: $$v is kept in $(RECOG_KEPT)-$$v; not trained again (remove that folder to retrain it)"; done
+	$(if $(RECOG_TODO),$(VENV)/bin/sumo-svo collect --checkpoint $(DECISION) --scenario $(SCENARIO) --samples $(SAMPLES) --workers $(WORKERS) --out $(RECOG_DATA))
+	$(if $(RECOG_TODO),for v in $(RECOG_TODO); do \
+	  $(VENV)/bin/sumo-svo train-recog --data $(RECOG_DATA) --variant $$v --updates $(RECOG_UPDATES) --out $(RECOG_OUT)-$$v --resume || exit 1; done)
 	$(if $(filter full,$(VARIANTS)),$(VENV)/bin/sumo-svo voi --checkpoint $(DECISION) --scenario $(SCENARIO) --episodes $(EPISODES) --agents 20 --seed $(EVAL_SEED) \
-	  --sources true recog:$(RECOG_OUT)-full/best.pt recog-mean:$(RECOG_OUT)-full/best.pt constant:0.5 noise none --reuse --out $(RECOG_OUT)-voi,\
+	  --sources true recog:$(RECOG_FULL) recog-mean:$(RECOG_FULL) constant:0.5 noise none --reuse --out $(RECOG_OUT)-voi,\
 	  @echo "make recog: no full network in VARIANTS=$(VARIANTS), so no Recog evaluation")
 
 recog-bottleneck:  ## `make recog` on the bottleneck (SEED=1 VARIANTS=full: seed 1's network for Table I; DECISION=... another checkpoint)

@@ -883,6 +883,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     for key in ("methods", "scenarios", "seeds", "steps", "svo", "episodes", "eval_seed", "agents", "reference"):
         if getattr(args, key) is not None:
             setattr(grid, key, getattr(args, key))
+    if args.methods is not None and args.reference is None and grid.reference not in (None, *grid.methods):
+        # --methods left out the grid file's reference: the tables fall back to their default, the last method
+        print(f"[sweep] the grid's reference {grid.reference!r} is not among --methods; the tables compare with "
+              f"{grid.methods[-1]!r} (give --reference to choose)", file=sys.stderr)
+        grid.reference = None
     if args.set:
         grid.recipes = {name: [*sets, *args.set] for name, sets in grid.recipes.items()}
     if args.no_train:

@@ -259,6 +259,20 @@ def test_a_grid_file_expands_into_named_runs_and_bad_files_say_what_is_wrong(tmp
         Grid(reference="ownsvo").validate()
 
 
+def test_sweep_methods_that_leave_out_the_grids_reference_fall_back_to_the_last_method(tmp_path, capsys):
+    from sumo_svo.cli import main
+
+    f = tmp_path / "grid.toml"
+    f.write_text('methods = ["copo", "copo-fixed"]\nscenarios = ["merge"]\nseeds = [0]\nreference = "copo"\n')
+    assert main(["sweep", "--grid", str(f), "--methods", "copo-fixed", "--runs", str(tmp_path / "runs"), "--dry-run"]) == 0
+    out = capsys.readouterr()
+    assert "reference 'copo' is not among --methods" in out.err and "merge-copo-fixed-s0 training" in out.out
+    # an explicit --reference that is not run is still an error
+    assert main(["sweep", "--grid", str(f), "--methods", "copo-fixed", "--reference", "copo", "--dry-run",
+                 "--runs", str(tmp_path / "runs")]) != 0
+    assert "reference 'copo': not one of the methods ['copo-fixed']" in capsys.readouterr().err
+
+
 def test_a_committed_run_is_reused_only_for_the_same_recipe(tmp_path):
     def want(method="truesvo", steps=100, sets=()):
         return Run("bottleneck", method, 0, "r", Grid(methods=[method], steps=steps, recipes={"r": list(sets)})) \
