@@ -454,7 +454,7 @@ def cmd_table(args: argparse.Namespace) -> int:
     elif kind == "peak-vs-end":
         text = tables.peak_table(args.csv, args.labels, args.best_min_speed)
     elif kind == "learning":
-        text = seeds.learning_table(args.group, args.threshold, args.late_from, args.reference)
+        text = seeds.learning_table(args.group, args.threshold, args.late_from, args.reference, args.late_until)
     elif kind == "by-svo":
         text = tables.svo_table(args.csv, args.bins)
     elif kind == "by-svo-paired":
@@ -557,6 +557,7 @@ def add_analysis_parsers(sub) -> None:
                    help="one run's eval.csv per training seed; repeat per method")
     p.add_argument("--threshold", type=float, default=75.0, help="success (%%) to reach (default 75)")
     p.add_argument("--late-from", type=int, default=50_000, help="late training: the evaluations from this many decisions on")
+    p.add_argument("--late-until", type=int, help="and up to this many decisions (default: to the end of each run)")
     p.add_argument("--reference", help="the group the others' late success is compared with (Welch's t over the seed means)")
     p = kind("by-svo", "per-agent CSVs (--agents-csv): success, off-road, speed per SVO bin")
     p.add_argument("csv", nargs="+", metavar="AGENTS_CSV")

@@ -118,6 +118,13 @@ def test_learning_table_gives_when_each_run_reached_the_threshold_and_its_late_s
     assert "late success" not in seeds.learning_table([f"a={a[0]}"]).splitlines()[0]  # no reference: no column
     with pytest.raises(ConfigError, match="no in-training evaluation at or after 70,000"):
         seeds.learning_table([f"a={a[0]}"], late_from=70_000)
+    # a window with an end: a-s1's evaluations at 10k only (80), not its later 70s
+    assert seeds.learning_table([f"a={a[1]}"], late_from=0, late_until=20_000).splitlines()[2] == "| a (a-s1) | 10,000 | 80.0 |"
+    assert "mean success at 0-20,000 (%)" in seeds.learning_table([f"a={a[1]}"], late_from=0, late_until=20_000)
+    with pytest.raises(ConfigError, match="no in-training evaluation at 20,000-40,000"):
+        seeds.learning_table([f"a={a[0]}"], late_from=20_000, late_until=40_000)
+    with pytest.raises(ConfigError, match="before --late-from"):
+        seeds.learning_table([f"a={a[0]}"], late_from=20_000, late_until=10_000)
     with pytest.raises(ConfigError, match="LABEL=EVAL_CSV"):
         seeds.learning_table([a[0]])
     with pytest.raises(ConfigError, match="not one of the groups"):

@@ -176,11 +176,12 @@ def seeds_in(runs: str | Path, scenario: str, method: str, tag: str = "") -> lis
 
 
 def learning_table(groups: list[str], threshold: float = 75.0, late_from: int = 50_000,
-                   reference: str | None = None) -> str:
+                   reference: str | None = None, late_until: int | None = None) -> str:
     """How fast methods learn, from their runs' in-training evaluations: `groups` are "LABEL=EVAL_CSV,..."
     (one run's eval.csv per training seed). Per run: the first evaluation step whose mean success reaches
     `threshold` % ("-" if none did within its budget) and the mean success of the evaluations at or after
-    `late_from` decisions (each step weighted alike). Per group: how many seeds reached the threshold, and the
+    `late_from` decisions (each step weighted alike), and, with `late_until`, at or before it (so runs
+    stopped at different budgets are compared over one window). Per group: how many seeds reached the threshold, and the
     mean over seeds of the late success, with Welch's t interval against `reference` over the seed means
     (stats.seed_t_interval; the in-training evaluations are few episodes each, 20-50 here, on seeds apart from
     every held-out evaluation, so a run's value is noisy and the interval over seeds carries that noise)."""
@@ -193,16 +194,19 @@ def learning_table(groups: list[str], threshold: float = 75.0, late_from: int = 
         raise ConfigError(f"--group labels repeat: {labels}; give each method its own label")
     if reference is not None and reference not in labels:
         raise ConfigError(f"--reference {reference!r}: not one of the groups {labels}")
+    if late_until is not None and late_until < late_from:
+        raise ConfigError(f"--late-until {late_until:,} is before --late-from {late_from:,}: give a window that ends after it starts")
+    window = f"{late_from:,}" if late_until is None else f"{late_from:,}-{late_until:,}"
     runs = {}  # label -> [(run name, first step reaching the threshold or None, late mean success)]
     for label, paths in parsed:
         runs[label] = []
         for path in paths:
             means = read_eval(path).groupby("train_step")["success"].mean()
             hit = means.index[means.values >= threshold]
-            tail = means[means.index >= late_from]
+            tail = means[(means.index >= late_from) & (means.index <= (np.inf if late_until is None else late_until))]
             if tail.empty:
-                raise ConfigError(f"{path}: no in-training evaluation at or after {late_from:,} decisions; "
-                                  "lower --late-from or pass runs trained that far")
+                raise ConfigError(f"{path}: no in-training evaluation at {'or after ' if late_until is None else ''}"
+                                  f"{window} decisions; widen the window (--late-from, --late-until) or pass runs trained that far")
             runs[label].append((run_label(path), int(hit[0]) if len(hit) else None, float(tail.mean())))
     rows = []
     for label, found in runs.items():
@@ -216,7 +220,7 @@ def learning_table(groups: list[str], threshold: float = 75.0, late_from: int = 
         reached = sum(first is not None for _, first, _ in found)
         rows.append([f"**{label}** ({reached} of {len(found)} seeds reached {threshold:g} %)", "",
                      f"{np.mean([v for *_, v in found]):.1f}", diff])
-    head = ["run", f"first evaluation at >= {threshold:g} % success (decisions)", f"mean success from {late_from:,} (%)",
+    head = ["run", f"first evaluation at >= {threshold:g} % success (decisions)", f"mean success {'from ' if late_until is None else 'at '}{window} (%)",
             f"late success - {reference}"]
     if reference is None:
         head, rows = head[:-1], [r[:-1] for r in rows]
