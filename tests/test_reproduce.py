@@ -190,6 +190,7 @@ def test_the_suite_finds_its_recognition_networks_where_this_run_of_it_made_them
             d = runs / f"{sc}-truesvo-s{seed}"
             d.mkdir(parents=True)
             (d / "best.pt").write_bytes(f"{sc}{seed}".encode())
+            (d / "final.pt").write_bytes(b"")  # a finished training (one still under way draws nothing)
             decisions[sc, seed] = sha256(d / "best.pt")
     for sc in ("bottleneck", "merge"):
         _recognition_run(runs / f"recog-{sc}-s0-full", decisions[sc, 0], done=10)

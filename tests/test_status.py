@@ -148,3 +148,22 @@ full = "checkpoints/recog-{scenario}-never/best.pt"
             "then `sumo-svo keep runs/recog-bottleneck-s0-full`") in out
     assert "fig3 bottleneck-macad-s0" in out  # what is ready
     assert not runs.exists()  # a dry run writes nothing
+
+
+def test_reproduce_draws_no_figure_from_a_run_still_training(tmp_path, capsys, monkeypatch):
+    """A run under --runs that is training (or stopped part-way) has a best.pt, but a provisional one: Fig. 3
+    waits for it, and says why."""
+    monkeypatch.chdir(ROOT)
+    suite = tmp_path / "suite.toml"
+    suite.write_text('[table1]\nmethods = ["macad"]\nscenarios = ["bottleneck"]\nseeds = [0, 7]\n'
+                     '[fig3]\nmethods = ["macad"]\nseed = 7\n[figs45]\nmethod = "macad"\n')
+    runs = tmp_path / "runs"
+    assert main(["reproduce", "--suite", str(suite), "--dry-run", "--runs", str(runs)]) == 0
+    assert "Fig. 3, bottleneck: no bottleneck-macad-s7 to draw" in capsys.readouterr().out
+    (runs / "bottleneck-macad-s7").mkdir(parents=True)
+    (runs / "bottleneck-macad-s7" / "best.pt").write_bytes(b"")  # a training's provisional best, no final.pt yet
+    assert main(["reproduce", "--suite", str(suite), "--dry-run", "--runs", str(runs)]) == 0
+    out = capsys.readouterr().out
+    assert ("Fig. 3, bottleneck: bottleneck-macad-s7 is not finished (a decision run without final.pt; its best.pt "
+            "is provisional), not drawn yet") in out
+    assert "fig3 bottleneck-macad-s7" not in out

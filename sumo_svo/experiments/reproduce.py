@@ -173,11 +173,26 @@ def _run(suite: Suite, scenario: str, method: str, seed: int) -> Run:
 
 
 def best_checkpoint(run: Run, runs: Path, checkpoints: Path | None) -> Path | None:
-    """Where a run's best.pt is: its folder under `runs` (trained here), else the committed run."""
-    for folder in (runs / run.name, *([checkpoints / run.name] if checkpoints else [])):
-        if (folder / "best.pt").exists():
-            return folder / "best.pt"
+    """Where a run's best.pt is: its folder under `runs` (trained here) once its training is finished, else the
+    committed run. A run still training or stopped part-way has a best.pt too, but a provisional one: no
+    figure is drawn from it (`unfinished_note` says why)."""
+    from .keep import unfinished
+
+    here = runs / run.name
+    if (here / "best.pt").exists() and unfinished(here) is None:
+        return here / "best.pt"
+    if checkpoints is not None and (checkpoints / run.name / "best.pt").exists():
+        return checkpoints / run.name / "best.pt"
     return None
+
+
+def unfinished_note(run: Run, runs: Path) -> str:
+    """Why `run` has nothing to draw: not trained, or its folder under `runs` not finished yet."""
+    from .keep import unfinished
+
+    here = runs / run.name
+    why = unfinished(here) if (here / "best.pt").exists() else None
+    return f"{run.name} is not finished ({why}; its best.pt is provisional), not drawn yet" if why else f"no {run.name} to draw"
 
 
 def cli_task(main: Callable[[list[str]], int], argv: list[str], cwd: str) -> None:
@@ -331,7 +346,7 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
             run = _run(suite, scenario, method, suite.fig3_seed)
             ckpt = best_checkpoint(run, runs, checkpoints)
             if ckpt is None:
-                notes.append(f"Fig. 3, {name}: no {run.name} to draw")
+                notes.append(f"Fig. 3, {name}: {unfinished_note(run, runs)}")
                 continue
             argv = ["shared-svo", "--checkpoint", str(ckpt), "--out", str(out / "fig3" / run.name), "--episodes",
                     str(suite.fig3_episodes), "--seed", str(suite.table1.eval_seed), "--reuse", "--quiet",
@@ -347,7 +362,7 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
                          "left out of --methods)")
             continue
         if ckpt is None or missing:
-            notes.append(f"Figs. 4-5, {name}: " + (f"no {run.name}" if ckpt is None else
+            notes.append(f"Figs. 4-5, {name}: " + (unfinished_note(run, runs) if ckpt is None else
                                                     f"recognition networks missing: {missing}; "
                                                     f"{remedy(name, suite.figs45_seed, _rel(ckpt), missing_labels)}"))
             continue
