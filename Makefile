@@ -33,10 +33,13 @@ VARIANTS ?= full wo-map wo-attention
 RECOG_DATA ?= data/$(SCENARIO)-s$(SEED)
 RECOG_OUT ?= runs/recog-$(SCENARIO)-s$(SEED)
 # Networks kept with `sumo-svo keep` (checkpoints/recog-SCENARIO-sSEED-VARIANT): `make recog` trains only the
-# variants not kept there (and collects only if one is left), and evaluates Recog on the kept full network if any.
+# variants with no finished network kept there that learned DECISION's data (`sumo-svo kept-networks`), collects
+# only if one is left, and evaluates Recog on the kept full network if it serves DECISION. RECOG_KEPT= ignores them.
 RECOG_KEPT ?= checkpoints/$(notdir $(RECOG_OUT))
-RECOG_TODO = $(strip $(foreach v,$(VARIANTS),$(if $(wildcard $(RECOG_KEPT)-$(v)/best.pt),,$(v))))
-RECOG_FULL = $(firstword $(wildcard $(RECOG_KEPT)-full/best.pt) $(RECOG_OUT)-full/best.pt)
+# (asked once, when `make recog` first needs it: the eval sets the variable to its answer)
+RECOG_SERVING = $(eval RECOG_SERVING := $(if $(RECOG_KEPT),$(if $(wildcard $(VENV)/bin/sumo-svo),$(shell $(VENV)/bin/sumo-svo kept-networks --prefix $(RECOG_KEPT) --decision $(DECISION) $(VARIANTS)))))$(RECOG_SERVING)
+RECOG_TODO = $(strip $(filter-out $(RECOG_SERVING),$(VARIANTS)))
+RECOG_FULL = $(if $(filter full,$(RECOG_SERVING)),$(RECOG_KEPT)-full/best.pt,$(RECOG_OUT)-full/best.pt)
 
 .PHONY: reproduce calibrate help install test test-fast test-all networks check-networks rollout render bench train-bottleneck train-merge eval voi check-checkpoint seeds sweep-quick recog recog-bottleneck recog-merge clean
 
@@ -124,7 +127,7 @@ sweep-quick: $(STAMP)  ## `sumo-svo sweep --quick`: truesvo and macad on the bot
 
 recog: $(STAMP)  ## stage 2 on SCENARIO from DECISION (TrueSVO seed SEED): collect SAMPLES, train VARIANTS (the 3 recognition variants) not yet kept in checkpoints/, evaluate Recog (the full network) vs the controls
 	@for v in $(filter-out $(RECOG_TODO),$(VARIANTS)); do \
-	  echo "make recog: $$v is kept in $(RECOG_KEPT)-$$v; not trained again (remove that folder to retrain it)"; done
+	  echo "make recog: $$v is kept in $(RECOG_KEPT)-$$v, trained on $(DECISION)'s data; not trained again (RECOG_KEPT= retrains it)"; done
 	$(if $(RECOG_TODO),$(VENV)/bin/sumo-svo collect --checkpoint $(DECISION) --scenario $(SCENARIO) --samples $(SAMPLES) --workers $(WORKERS) --out $(RECOG_DATA))
 	$(if $(RECOG_TODO),for v in $(RECOG_TODO); do \
 	  $(VENV)/bin/sumo-svo train-recog --data $(RECOG_DATA) --variant $$v --updates $(RECOG_UPDATES) --out $(RECOG_OUT)-$$v --resume || exit 1; done)

@@ -827,6 +827,22 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--unfinished", action="store_true", help="keep a run that is not finished (a decision run without final.pt or short of its budget, a "
                                                                "recognition run short of its budget and not stopped early)")
     p.set_defaults(func=cmd_keep)
+    p = sub.add_parser("kept-networks", help="print the recognition variants kept at PREFIX-VARIANT/best.pt that were "
+                                             "trained on the data of --decision and finished (`make recog` trains the others)")
+    p.add_argument("variants", nargs="+", help="e.g. full wo-map wo-attention")
+    p.add_argument("--prefix", required=True, help="e.g. checkpoints/recog-merge-s0")
+    p.add_argument("--decision", required=True, help="the decision checkpoint the networks must have learned (best.pt)")
+    p.set_defaults(func=cmd_kept_networks)
+
+
+def cmd_kept_networks(args: argparse.Namespace) -> int:
+    from .experiments.reproduce import kept_networks
+
+    kept, notes = kept_networks(args.prefix, args.decision, args.variants)
+    for note in notes:
+        print(f"sumo-svo kept-networks: {note}", file=sys.stderr)
+    print(" ".join(kept))
+    return 0
 
 
 def cmd_keep(args: argparse.Namespace) -> int:
@@ -853,6 +869,10 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         suite.table1.sources = {m: v for m, v in suite.table1.sources.items() if m in args.methods}
         if suite.figs45_method not in args.methods:  # Figs. 4-5 (and stage 2) are not in this part of the suite
             suite.figs45_variants = {}
+        if suite.table1.reference not in (None, *args.methods):  # as sweep: the tables fall back to the last method
+            print(f"[reproduce] the suite's reference {suite.table1.reference!r} is not among --methods; its sweep "
+                  f"tables compare with {args.methods[-1]!r}", file=sys.stderr)
+            suite.table1.reference = None
     if args.quick:
         suite = suite.quick(args.train)
         if args.resamples == 10_000:

@@ -11,8 +11,9 @@ them, its extra losses in its own module.
   protocol (imported by the trainer only; evaluation never needs it).
 - `reward(terms)`: the per-transition training reward from the named terms of a step
   (`REWARD_TERMS`: "mixed" = the SVO-mixed R_i, "own" = the individual r_i, "neighbour_mean" = r^s_i,
-  "group_mean" = the mean r of the agent and its learned neighbours within d, "global_mean" = the mean r
-  of every acting agent).
+  "group_mean" = the mean r of the agent and its learned neighbours within d (its own crash penalty paid
+  in full, outside the mean, under reward.own_penalty="full"), "global_mean" = the mean r of every acting
+  agent).
 - `env_settings`: per scenario ("*": every scenario, before its own), `env.` overrides its training runs need (applied by `train_config` before the
   user's own `--set`, which win), e.g. copo-fixed's SVO distribution.
   The replay memory keeps STORED_TERMS next to the training reward, so a method that needs them

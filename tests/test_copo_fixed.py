@@ -61,6 +61,7 @@ def test_the_group_mean_is_the_mean_reward_of_the_agent_and_its_neighbours(make_
     res = env.step(np.zeros((8, 2)))
     terms = res.info["reward_terms"]
     nbr = neighbour_mask(env.dynamics.poses[:, :2], res.active, env.cfg.reward.neighbour_distance)
+    assert not (terms["collision"] + terms["departure"]).any()  # nobody crashed: the plain mean under either own_penalty
     for i in np.flatnonzero(res.active):
         group = [i, *np.flatnonzero(nbr[i])]
         assert terms["group_mean"][i] == pytest.approx(np.mean(terms["total"][group]))
@@ -77,11 +78,11 @@ def test_the_group_mean_keeps_the_agents_own_crash_penalty_out_of_the_mean_unles
         res = env.step(np.ones((8, 2)))
         terms = res.info["reward_terms"]
         own = terms["collision"] + terms["departure"]
-        if (own[res.active] != 0).any():
+        nbr = neighbour_mask(env.dynamics.poses[:, :2], res.active, env.cfg.reward.neighbour_distance)
+        if (res.active & (own != 0) & nbr.any(axis=1)).any():
             break
-    else:
-        pytest.fail("no agent crashed: the check below would not test the own penalty")
-    nbr = neighbour_mask(env.dynamics.poses[:, :2], res.active, env.cfg.reward.neighbour_distance)
+    else:  # (a crashed agent alone would score the same under both rules)
+        pytest.fail("no agent crashed beside a neighbour: the check below would not test the own penalty")
     for i in np.flatnonzero(res.active):
         group = [i, *np.flatnonzero(nbr[i])]
         if own_penalty == "full":

@@ -167,3 +167,13 @@ def test_reproduce_draws_no_figure_from_a_run_still_training(tmp_path, capsys, m
     assert ("Fig. 3, bottleneck: bottleneck-macad-s7 is not finished (a decision run without final.pt; its best.pt "
             "is provisional), not drawn yet") in out
     assert "fig3 bottleneck-macad-s7" not in out
+    # The same name committed: drawn from it, and said so (the table of this --runs will not be of it)
+    committed = tmp_path / "committed" / "bottleneck-macad-s7"
+    committed.mkdir(parents=True)
+    (committed / "best.pt").write_bytes(b"")
+    assert main(["reproduce", "--suite", str(suite), "--dry-run", "--runs", str(runs),
+                 "--checkpoints", str(tmp_path / "committed")]) == 0
+    out = capsys.readouterr().out
+    assert "fig3 bottleneck-macad-s7" in out
+    assert (f"Fig. 3, bottleneck: bottleneck-macad-s7 drawn from the committed {committed}: bottleneck-macad-s7 "
+            "is not finished (a decision run without final.pt; its best.pt is provisional)") in out

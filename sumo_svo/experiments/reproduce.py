@@ -195,6 +195,15 @@ def unfinished_note(run: Run, runs: Path) -> str:
     return f"{run.name} is not finished ({why}; its best.pt is provisional), not drawn yet" if why else f"no {run.name} to draw"
 
 
+def fallback_note(run: Run, runs: Path, ckpt: Path | None) -> str | None:
+    """A note when `ckpt` (best_checkpoint's answer) is the committed run while `runs` holds one of that name
+    still training: the figure then is not of the run the tables will be of."""
+    here = runs / run.name
+    if ckpt is None or ckpt.parent == here or not (here / "best.pt").exists():
+        return None
+    return f"drawn from the committed {ckpt.parent}: {unfinished_note(run, runs).split(', not drawn')[0]}"
+
+
 def cli_task(main: Callable[[list[str]], int], argv: list[str], cwd: str) -> None:
     """Pool task: one `sumo-svo ...` command in this worker (exit 130: stopped with its state saved)."""
     rc = _cli(main, argv, cwd)
@@ -212,6 +221,22 @@ def _serves(network: Path, decision: Path | None) -> bool:
     if decision is None or not network.is_file() or unfinished(network.parent) is not None:
         return False
     return (read_json(network.with_suffix(".json")).get("decision") or {}).get("sha256") == sha256(decision)
+
+
+def kept_networks(prefix: str | Path, decision: str | Path, variants: list[str]) -> tuple[list[str], list[str]]:
+    """The variants whose network kept at `prefix`-VARIANT/best.pt serves the checkpoint `decision` (a finished
+    recognition run trained on its data: `make recog` trains those no more), and a note for each one kept there
+    that does not (another policy's, or unfinished: trained again under runs/)."""
+    kept, notes = [], []
+    for v in variants:
+        network = Path(f"{prefix}-{v}") / "best.pt"
+        if not network.is_file():
+            continue
+        if Path(decision).is_file() and _serves(network, Path(decision)):
+            kept.append(v)
+        else:
+            notes.append(f"{network} is not a finished network trained on the data of {decision}: {v} is trained anew")
+    return kept, notes
 
 
 @dataclass
@@ -348,6 +373,8 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
             if ckpt is None:
                 notes.append(f"Fig. 3, {name}: {unfinished_note(run, runs)}")
                 continue
+            if fallback_note(run, runs, ckpt):
+                notes.append(f"Fig. 3, {name}: {run.name} {fallback_note(run, runs, ckpt)}")
             argv = ["shared-svo", "--checkpoint", str(ckpt), "--out", str(out / "fig3" / run.name), "--episodes",
                     str(suite.fig3_episodes), "--seed", str(suite.table1.eval_seed), "--reuse", "--quiet",
                     "--values", *[f"{v:g}" for v in suite.fig3_values]]
