@@ -186,22 +186,26 @@ def best_checkpoint(run: Run, runs: Path, checkpoints: Path | None) -> Path | No
     return None
 
 
-def unfinished_note(run: Run, runs: Path) -> str:
-    """Why `run` has nothing to draw: not trained, or its folder under `runs` not finished yet."""
+def _provisional(run: Run, runs: Path) -> str | None:
+    """Why the run folder of `run` under `runs` holds only a provisional best.pt (None: none there, or finished)."""
     from .keep import unfinished
 
     here = runs / run.name
     why = unfinished(here) if (here / "best.pt").exists() else None
-    return f"{run.name} is not finished ({why}; its best.pt is provisional), not drawn yet" if why else f"no {run.name} to draw"
+    return f"{run.name} is not finished ({why}; its best.pt is provisional)" if why else None
+
+
+def unfinished_note(run: Run, runs: Path) -> str:
+    """Why `run` has nothing to draw: not trained, or its folder under `runs` not finished yet."""
+    why = _provisional(run, runs)
+    return f"{why}, not drawn yet" if why else f"no {run.name} to draw"
 
 
 def fallback_note(run: Run, runs: Path, ckpt: Path | None) -> str | None:
     """A note when `ckpt` (best_checkpoint's answer) is the committed run while `runs` holds one of that name
     still training: the figure then is not of the run the tables will be of."""
-    here = runs / run.name
-    if ckpt is None or ckpt.parent == here or not (here / "best.pt").exists():
-        return None
-    return f"drawn from the committed {ckpt.parent}: {unfinished_note(run, runs).split(', not drawn')[0]}"
+    why = None if ckpt is None or ckpt.parent == runs / run.name else _provisional(run, runs)
+    return f"{run.name} drawn from the committed {ckpt.parent}: {why}" if why else None
 
 
 def cli_task(main: Callable[[list[str]], int], argv: list[str], cwd: str) -> None:
@@ -373,8 +377,8 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
             if ckpt is None:
                 notes.append(f"Fig. 3, {name}: {unfinished_note(run, runs)}")
                 continue
-            if fallback_note(run, runs, ckpt):
-                notes.append(f"Fig. 3, {name}: {run.name} {fallback_note(run, runs, ckpt)}")
+            if (fallback := fallback_note(run, runs, ckpt)) is not None:
+                notes.append(f"Fig. 3, {name}: {fallback}")
             argv = ["shared-svo", "--checkpoint", str(ckpt), "--out", str(out / "fig3" / run.name), "--episodes",
                     str(suite.fig3_episodes), "--seed", str(suite.table1.eval_seed), "--reuse", "--quiet",
                     "--values", *[f"{v:g}" for v in suite.fig3_values]]
