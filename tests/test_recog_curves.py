@@ -137,3 +137,52 @@ def test_plan_variants_and_spawn_fields():
     for bad in (["a.pt"], ["full=a.pt", "full=b.pt"], ["=a.pt"]):
         with pytest.raises(ConfigError):
             parse_variants(bad)
+
+
+@pytest.mark.sumo
+def test_an_interrupted_collection_resumes_to_the_rows_of_an_uninterrupted_one(tmp_path, monkeypatch, capsys):
+    import sumo_svo.evaluate as evaluate
+
+    def argv(csv, seed=20000):
+        return ["recog-curves", "--decision", str(DECISION), "--recog", f"full={FULL}", "--agents", "8", "6",
+                "--episodes", "2", "--seed", str(seed), "--set", "horizon=10", "--csv", str(csv), "--quiet"]
+
+    whole = tmp_path / "whole.csv"
+    assert cli_main(argv(whole)) == 0
+    expected = pd.read_csv(whole, comment="#")
+    assert set(zip(expected["n_agents"], expected["episode"])) == {(8, 0), (8, 1), (6, 0), (6, 1)}
+
+    csv = tmp_path / "curves.csv"
+    partial = tmp_path / "curves.csv.partial"
+    real, calls = evaluate.run_episode, []
+
+    def stop_at_third(*args, **kwargs):  # the third episode (6 agents, episode 0) never ends
+        calls.append(kwargs.get("n_agents"))
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(evaluate, "run_episode", stop_at_third)
+    with pytest.raises(KeyboardInterrupt):
+        cli_main(argv(csv))
+    assert not csv.exists()
+    done = pd.read_csv(partial, comment="#")
+    assert set(zip(done["n_agents"], done["episode"])) == {(8, 0), (8, 1)}
+    # a torn last row (an interruption inside a write) is dropped with the rest of that episode
+    with open(partial, "a", encoding="utf-8") as fh:
+        fh.write("bottleneck,full,8,1,20001,3,0.2")
+
+    calls.clear()
+    monkeypatch.setattr(evaluate, "run_episode", lambda *a, **k: (calls.append(k.get("n_agents")), real(*a, **k))[1])
+    assert cli_main(argv(csv)) == 0
+    assert "resuming at episode 2 of 4" in capsys.readouterr().err
+    assert calls == [8, 6, 6]  # the last episode in the file again, then the two not yet run
+    pd.testing.assert_frame_equal(pd.read_csv(csv, comment="#"), expected)
+    assert not partial.exists()
+
+    # another collection's partial file (another seed) is not resumed: started afresh
+    partial.write_text(whole.read_text())
+    calls.clear()
+    assert cli_main(argv(csv, seed=20100)) == 0
+    assert "(they differ in seed); starting afresh" in capsys.readouterr().err
+    assert calls == [8, 8, 6, 6] and (pd.read_csv(csv, comment="#")["seed"] >= 20100).all()

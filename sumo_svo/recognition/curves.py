@@ -16,7 +16,12 @@ header, every row flushed and fsynced, a row that fails half-way cut off again),
 when the process is interrupted, a well-formed file of the episodes so far: the table would read it as a
 finished collection with fewer episodes or agent counts. So the rows are written to `OUT.csv.partial`,
 renamed to `OUT.csv` once every episode is in: an interrupted collection leaves `OUT.csv.partial` (rows of
-whole episodes, to look at; the next collection overwrites it) and OUT.csv as it was before.
+whole episodes) and OUT.csv as it was before. The same collection run again (the same decision and
+recognition checkpoints by SHA-256, scenario, environment config, seeds, agent counts and episodes, as the
+partial file's metadata line records them) resumes it: the rows of the last episode in the file are dropped
+(it may have been cut off between two rows) and the collection goes on from that episode. Each episode is
+reset from its own seed, so a resumed CSV holds the rows an uninterrupted one does. Another collection under
+the same name starts the partial file afresh.
 """
 from __future__ import annotations
 
@@ -27,6 +32,8 @@ import numpy as np
 
 from ..config import ConfigError, EnvConfig, TrainConfig, apply_overrides
 
+RESUME_KEYS = ("checkpoint_sha256", "recog_sha256", "scenario", "seed", "agents", "episodes", "config")
+"""The metadata a partial CSV must share with a collection for the collection to resume it."""
 DEFAULT_AGENTS = [8, 10, 12, 14, 16, 18, 20]
 DEFAULT_EPISODES = 200
 DEFAULT_SEED = 20_000
@@ -175,37 +182,83 @@ def collect_curves(cfg: EnvConfig, decision: str | Path, recog: dict[str, str], 
                             recog_same_decision_policy={v: r["same_decision_policy"] for v, r in recog_meta.items()},
                             scenario=scenario, seed=seed, agents=agents, episodes=episodes, config=env.cfg.to_dict(),
                             **(metadata or {}))
-        bar = tqdm(total=len(agents) * episodes, disable=not progress, desc=f"{scenario}/recog-curves", unit="ep")
-        with CsvLog(partial, CURVE_COLUMNS, meta) as log, bar:
-            for n in agents:
-                for k in range(episodes):
-                    rows_out: list[dict] = []
+        start = _resume_point(partial, meta, agents, episodes)
+        bar = tqdm(total=len(agents) * episodes, initial=start, disable=not progress, desc=f"{scenario}/recog-curves",
+                   unit="ep")
+        with CsvLog(partial, CURVE_COLUMNS, meta, resume=start > 0) as log, bar:
+            for index, (n, k) in enumerate((n, k) for n in agents for k in range(episodes)):
+                if index < start:
+                    continue
+                rows_out: list[dict] = []
 
-                    def probe(e, result, n=n, k=k) -> None:
-                        rows = np.flatnonzero(e.active)
-                        if not len(rows):
-                            return
-                        obs = {key: e.obs[key][rows] for key in ("vehicle_type", "vehicles_mask")}
-                        slots = neighbour_slots(obs)
-                        if not slots.any():
-                            return
-                        who = e.neighbour_index[rows]
-                        for variant, src in sources.items():
-                            err = recognition_errors(src.estimate(e, rows), e.svo, who, slots)[slots]
-                            rows_out.append({"scenario": scenario, "variant": variant, "n_agents": n, "episode": k,
-                                             "seed": seed + k, "step": int(e.t), "error": float(err.mean()),
-                                             "pairs": int(slots.sum())})
+                def probe(e, result, n=n, k=k) -> None:
+                    rows = np.flatnonzero(e.active)
+                    if not len(rows):
+                        return
+                    obs = {key: e.obs[key][rows] for key in ("vehicle_type", "vehicles_mask")}
+                    slots = neighbour_slots(obs)
+                    if not slots.any():
+                        return
+                    who = e.neighbour_index[rows]
+                    for variant, src in sources.items():
+                        err = recognition_errors(src.estimate(e, rows), e.svo, who, slots)[slots]
+                        rows_out.append({"scenario": scenario, "variant": variant, "n_agents": n, "episode": k,
+                                         "seed": seed + k, "step": int(e.t), "error": float(err.mean()),
+                                         "pairs": int(slots.sum())})
 
-                    for src in sources.values():
-                        src.reset(seed + k)  # a network refuses the episodes of its own dataset
-                    run_episode(env, policy, seed + k, on_step=probe, n_agents=n)
-                    for r in rows_out:  # whole episodes only
-                        log.write(r)
-                    bar.update()
+                for src in sources.values():
+                    src.reset(seed + k)  # a network refuses the episodes of its own dataset
+                run_episode(env, policy, seed + k, on_step=probe, n_agents=n)
+                for r in rows_out:  # whole episodes only
+                    log.write(r)
+                bar.update()
     finally:
         env.close()
     os.replace(partial, csv_path)  # complete: only now under its name
     return read_curves(csv_path)
+
+
+def _same(a, b) -> bool:
+    """Equal as the metadata line stores them (JSON: tuples as lists, keys sorted)."""
+    import json
+
+    return json.dumps(a, sort_keys=True, default=str) == json.dumps(b, sort_keys=True, default=str)
+
+
+def _resume_point(partial: Path, meta: dict, agents: list[int], episodes: int) -> int:
+    """The index, in the collection's order (agent count, then episode), of the first episode to run: 0 for
+    a fresh collection (no partial file, one of another collection, or one without rows), else the index of
+    the last episode in `partial`, whose rows are dropped there first (it may be incomplete). The episodes
+    before it are complete: rows are written episode after episode."""
+    import sys
+
+    from ..metrics import read_metadata, read_rows, truncate_rows
+
+    if not partial.exists() or partial.stat().st_size == 0:
+        return 0
+    old = read_metadata(partial)
+    differs = [k for k in RESUME_KEYS if not _same(old.get(k), meta.get(k))]
+    if differs:
+        print(f"[recog-curves] {partial}: another collection's rows (they differ in {', '.join(differs)}); starting afresh",
+              file=sys.stderr)
+        return 0
+    order = {n: i for i, n in enumerate(agents)}
+
+    def index(row: dict) -> int:
+        return order[int(row["n_agents"])] * episodes + int(row["episode"])
+
+    try:
+        done = [index(r) for r in read_rows(partial)]
+    except (KeyError, ValueError, TypeError):  # a torn or foreign file: not resumable
+        print(f"[recog-curves] {partial}: rows not readable as this collection's; starting afresh", file=sys.stderr)
+        return 0
+    if not done:
+        return 0
+    last = max(done)
+    truncate_rows(partial, lambda r: index(r) < last)
+    print(f"[recog-curves] {partial}: resuming at episode {last + 1} of {len(agents) * episodes} "
+          "(the last episode in the file is collected again)", file=sys.stderr)
+    return last
 
 
 def collect_episode_trace(cfg: EnvConfig, decision: str | Path, variant: str, recog_path: str | Path, seed: int,
