@@ -415,7 +415,7 @@ def cmd_recog_curves(args: argparse.Namespace) -> int:
         episode_seed = args.seed if args.episode_seed is None else args.episode_seed
         RecognitionSource(next(iter(recog.values()))).check_held_out(episode_seed, 1, cfg.scenario)
     df = collect_curves(cfg, args.checkpoint, recog, agents, episodes, args.seed, args.csv, device=args.device,
-                        progress=not args.quiet, metadata=scenario_meta)
+                        progress=not args.quiet, metadata=scenario_meta, reuse=args.reuse)
     from .analysis.recognition import curves_summary, plot_curves
 
     print(curves_summary(df))
@@ -429,7 +429,7 @@ def cmd_recog_curves(args: argparse.Namespace) -> int:
         variant, path = next(iter(recog.items()))
         seed = args.seed if args.episode_seed is None else args.episode_seed
         collect_episode_trace(cfg, args.checkpoint, variant, path, seed,
-                              args.episode_csv, device=args.device, metadata=scenario_meta)
+                              args.episode_csv, device=args.device, metadata=scenario_meta, reuse=args.reuse)
         print(f"traced episode (seed {seed}, {variant}): {args.episode_csv}")
     return 0
 
@@ -748,7 +748,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, help="episodes per agent count (default 200)")
     p.add_argument("--seed", type=int, default=20_000, help="episode k uses seed SEED + k at every count (default 20000)")
     p.add_argument("--csv", required=True, help="one row per variant, agent count, episode and step; written as CSV.partial "
-                                                "and renamed when complete")
+                                                "and renamed when complete (the same command resumes a partial one)")
+    p.add_argument("--reuse", action="store_true", help="read, not collect, a --csv (and --episode-csv) that already holds "
+                                                        "this collection: the same checkpoints by SHA-256, config, seeds, plan")
     p.add_argument("--plot", help="also draw the two panels to this image file")
     p.add_argument("--episode-csv", help="also trace one episode at the largest agent count with the first --recog network "
                                          "(the paper's Fig. 5 as data: every agent's position, SVO and recognition error "

@@ -186,3 +186,26 @@ def test_an_interrupted_collection_resumes_to_the_rows_of_an_uninterrupted_one(t
     assert cli_main(argv(csv, seed=20100)) == 0
     assert "(they differ in seed); starting afresh" in capsys.readouterr().err
     assert calls == [8, 8, 6, 6] and (pd.read_csv(csv, comment="#")["seed"] >= 20100).all()
+
+
+@pytest.mark.sumo
+def test_reuse_reads_a_csv_of_the_same_collection_and_collects_another(tmp_path, monkeypatch, capsys):
+    import sumo_svo.evaluate as evaluate
+
+    csv, trace = tmp_path / "curves.csv", tmp_path / "episode.csv"
+
+    def argv(seed=20000, horizon=10):
+        return ["recog-curves", "--decision", str(DECISION), "--recog", f"full={FULL}", "--agents", "6", "--episodes", "1",
+                "--seed", str(seed), "--set", f"horizon={horizon}", "--csv", str(csv), "--episode-csv", str(trace),
+                "--quiet", "--reuse"]
+
+    assert cli_main(argv()) == 0
+    before = csv.read_bytes(), trace.read_bytes()
+    real, calls = evaluate.run_episode, []
+    monkeypatch.setattr(evaluate, "run_episode", lambda *a, **k: (calls.append(k.get("n_agents")), real(*a, **k))[1])
+    assert cli_main(argv()) == 0  # the same collection and episode: read, nothing run
+    assert calls == [] and (csv.read_bytes(), trace.read_bytes()) == before
+    assert "| full | 6 | 1 |" in capsys.readouterr().out
+    assert cli_main(argv(horizon=8)) == 0  # another environment config: collected again, both files
+    assert calls == [6, None] and read_metadata(csv)["config"]["horizon"] == 8
+    assert read_metadata(trace)["config"]["horizon"] == 8

@@ -400,7 +400,7 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
         argv = ["recog-curves", "--decision", str(ckpt), "--recog", *[f"{k}={v}" for k, v in variants.items()],
                 "--agents", *[str(a) for a in suite.figs45_agents], "--episodes", str(suite.figs45_episodes),
                 "--seed", str(suite.figs45_episode_seed), "--csv", str(out / "figs45" / f"recog-curves-{name}.csv"),
-                "--episode-csv", str(out / "figs45" / f"recog-episode-{name}.csv")]
+                "--episode-csv", str(out / "figs45" / f"recog-episode-{name}.csv"), "--reuse"]
         tasks.append(Task(f"figs45 {name}", cli_task, (commands.main, argv, cwd), log=str(out / "logs" / f"figs45-{name}.log")))
     return tasks, notes
 

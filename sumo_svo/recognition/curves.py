@@ -33,7 +33,10 @@ import numpy as np
 from ..config import ConfigError, EnvConfig, TrainConfig, apply_overrides
 
 RESUME_KEYS = ("checkpoint_sha256", "recog_sha256", "scenario", "seed", "agents", "episodes", "config")
-"""The metadata a partial CSV must share with a collection for the collection to resume it."""
+"""The metadata a partial CSV must share with a collection for the collection to resume it (and a complete
+one, for `reuse` to take it as this collection)."""
+TRACE_KEYS = ("checkpoint_sha256", "recog_sha256", "scenario", "seed", "config")
+"""The same for a traced episode (collect_episode_trace)."""
 DEFAULT_AGENTS = [8, 10, 12, 14, 16, 18, 20]
 DEFAULT_EPISODES = 200
 DEFAULT_SEED = 20_000
@@ -155,12 +158,14 @@ def _open_collection(cfg: EnvConfig, decision: str | Path, recog: dict[str, str]
 
 def collect_curves(cfg: EnvConfig, decision: str | Path, recog: dict[str, str], agents: list[int], episodes: int,
                    seed: int, csv_path: str | Path, device: str = "cpu", progress: bool = True,
-                   metadata: dict | None = None):
+                   metadata: dict | None = None, reuse: bool = False):
     """Run `episodes` episodes at each agent count of `agents` in the environment `cfg` (curves_env_config),
     the decision checkpoint driving, every recognition network of `recog` ({label: path}) scoring the same
     steps; write the rows to `csv_path` (atomically: see the module docstring) and return them as a
     DataFrame. The CSV's metadata line names the decision checkpoint and its SHA-256 (as verified on load),
-    the recognition checkpoints and theirs, the environment config, the seeds and counts, and `metadata`."""
+    the recognition checkpoints and theirs, the environment config, the seeds and counts, and `metadata`.
+    With `reuse`, a complete CSV at `csv_path` that holds this very collection (RESUME_KEYS of its metadata
+    line) is read and returned, nothing run."""
     from tqdm import tqdm
 
     from ..analysis.recognition import CURVE_COLUMNS, read_curves
@@ -182,6 +187,8 @@ def collect_curves(cfg: EnvConfig, decision: str | Path, recog: dict[str, str], 
                             recog_same_decision_policy={v: r["same_decision_policy"] for v, r in recog_meta.items()},
                             scenario=scenario, seed=seed, agents=agents, episodes=episodes, config=env.cfg.to_dict(),
                             **(metadata or {}))
+        if reuse and _holds(csv_path, meta, RESUME_KEYS):
+            return read_curves(csv_path)
         start = _resume_point(partial, meta, agents, episodes)
         bar = tqdm(total=len(agents) * episodes, initial=start, disable=not progress, desc=f"{scenario}/recog-curves",
                    unit="ep")
@@ -216,6 +223,16 @@ def collect_curves(cfg: EnvConfig, decision: str | Path, recog: dict[str, str], 
         env.close()
     os.replace(partial, csv_path)  # complete: only now under its name
     return read_curves(csv_path)
+
+
+def _holds(csv_path: Path, meta: dict, keys: tuple[str, ...]) -> bool:
+    """Whether the complete CSV at `csv_path` holds the collection `meta` describes (its `keys` equal)."""
+    from ..metrics import read_metadata
+
+    if not csv_path.is_file():
+        return False
+    old = read_metadata(csv_path)
+    return bool(old) and all(_same(old.get(k), meta.get(k)) for k in keys)
 
 
 def _same(a, b) -> bool:
@@ -262,13 +279,15 @@ def _resume_point(partial: Path, meta: dict, agents: list[int], episodes: int) -
 
 
 def collect_episode_trace(cfg: EnvConfig, decision: str | Path, variant: str, recog_path: str | Path, seed: int,
-                          csv_path: str | Path, device: str = "cpu", metadata: dict | None = None):
+                          csv_path: str | Path, device: str = "cpu", metadata: dict | None = None,
+                          reuse: bool = False):
     """The paper's Fig. 5 as data: one episode (reset with `seed`, `cfg.n_agents` agents) of the decision
     checkpoint with the recognition network `recog_path` scoring every step; one row per (step, agent) alive
     at that step: its position, its true SVO and its own recognition error (the mean |phi_hat - phi| over
     the learned agents in its view, empty when it sees none; sumo_svo.analysis.recognition.TRACE_COLUMNS).
     Written atomically (to CSV.partial, renamed when the episode is over); returns it as a DataFrame.
-    `sumo-svo plot recog-episode` draws it from the CSV alone."""
+    `sumo-svo plot recog-episode` draws it from the CSV alone. With `reuse`, a CSV at `csv_path` of this very
+    episode (TRACE_KEYS of its metadata line) is read and returned, nothing run."""
     from ..analysis.recognition import TRACE_COLUMNS, read_trace
     from ..evaluate import run_episode
     from ..metrics import CsvLog, recognition_errors, run_metadata
@@ -285,6 +304,8 @@ def collect_episode_trace(cfg: EnvConfig, decision: str | Path, variant: str, re
                             method=policy.name, recog={variant: str(recog_path)},
                             recog_sha256={variant: recog_meta[variant]["sha256"]}, scenario=scenario, seed=seed,
                             config=env.cfg.to_dict(), decision_dt=env.cfg.decision_dt, **(metadata or {}))
+        if reuse and _holds(csv_path, meta, TRACE_KEYS):
+            return read_trace(csv_path)
         rows_out: list[dict] = []
 
         def probe(e, result) -> None:
