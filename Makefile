@@ -119,8 +119,8 @@ calibrate: $(STAMP)  ## issue 19's calibration: MACAD at 40k decisions per spawn
 
 QUICK ?=
 TRAIN ?=
-reproduce: $(STAMP)  ## the paper's suite (grids/reproduce.toml): Table I, Fig. 3, Figs. 4-5 from the committed checkpoints into out/reproduce/ (JOBS at a time; QUICK=1: a smoke run of a few minutes into out/reproduce-quick/; TRAIN=1: train every run first, stage 2 too)
-	$(VENV)/bin/sumo-svo reproduce --jobs $(JOBS) $(if $(QUICK),--quick) $(if $(TRAIN),--train) $(ARGS)
+reproduce: $(STAMP)  ## the paper's suite (grids/reproduce.toml): Table I, Fig. 3, Figs. 4-5 from the committed checkpoints into out/reproduce/ (JOBS at a time; QUICK=1: a smoke run of a few minutes into out/reproduce-quick/; TRAIN=1: train every run first, stage 2 too; REUSE=docs/results: start from the committed evaluation CSVs, each checked before it is reused)
+	$(VENV)/bin/sumo-svo reproduce --jobs $(JOBS) $(if $(QUICK),--quick) $(if $(TRAIN),--train) $(if $(REUSE),--reuse-results $(REUSE)) $(ARGS)
 
 sweep-quick: $(STAMP)  ## `sumo-svo sweep --quick`: truesvo and macad on the bottleneck at tiny budgets, trained and evaluated in a few minutes (runs/*-quick-s0)
 	$(VENV)/bin/sumo-svo sweep --quick $(ARGS)

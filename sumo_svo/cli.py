@@ -814,6 +814,9 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--checkpoints", default="checkpoints", help="the committed runs evaluated without --train")
     p.add_argument("--runs", help="Table I's run folders (default OUT/runs); the --runs of an earlier sweep reuses "
                                   "its runs and evaluations")
+    p.add_argument("--reuse-results", metavar="DIR", help="start from the evaluation CSVs committed under DIR (docs/results): "
+                   "copied where the suite looks for its own, each reused only where it holds exactly this evaluation "
+                   "(the checkpoint's SHA-256, episodes, seeds, config); not with --train")
     p.add_argument("--jobs", "--workers", dest="workers", type=int, default=2, help="tasks at a time (default 2)")
     p.add_argument("--ray-address", metavar="auto|HOST:PORT|local", help="run the tasks on Ray (as sweep)")
     p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples of the tables")
@@ -858,7 +861,7 @@ def cmd_keep(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from .experiments.reproduce import Suite, print_plan, print_status, reproduce
+    from .experiments.reproduce import Suite, print_plan, print_status, reproduce, take_results
     from .experiments.sweep import Commands
     from .pool import make_pool
 
@@ -883,6 +886,14 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     out = Path(args.out or ("out/reproduce-quick" if args.quick else "out/reproduce"))
     runs = Path(args.runs) if args.runs else None
     print_plan(suite, out, args.train, runs=runs)
+    if args.reuse_results:
+        if args.train:
+            raise ConfigError("--reuse-results with --train: a retrained run has other checkpoints, so no committed "
+                              "evaluation holds it; leave one of the two out")
+        if not args.dry_run:
+            n = take_results(suite, args.reuse_results, out, runs)
+            print(f"[reproduce] {n} committed evaluation CSVs copied from {args.reuse_results} (each reused only where "
+                  "it holds exactly this suite's evaluation)", file=sys.stderr)
     if args.dry_run:
         print_status(suite, Commands(main, train_config_of), out, args.checkpoints, args.train, runs)
         return 0

@@ -651,6 +651,45 @@ def reproduce(suite: Suite, commands: Commands, pool: Pool, out: str | Path, che
     return 1 if failed else 0
 
 
+def take_results(suite: Suite, results: str | Path, out: str | Path, runs: str | Path | None = None) -> int:
+    """Put the evaluation CSVs committed under `results` (docs/results: stage1/<run>/, fig3/<run>/, figs45/)
+    where this suite looks for its own (<runs>/<run>/, <out>/fig3/<run>/, <out>/figs45/), each file only where
+    none is yet, and return how many were copied. Nothing is trusted by being copied: every evaluation
+    checks a CSV before reusing it (the checkpoint's SHA-256, episodes, seeds and config, as `--reuse`
+    does) and makes again the ones that do not hold exactly its evaluation. For a suite of the committed
+    checkpoints only (a retrained run has other checkpoints, so none of its CSVs would hold)."""
+    import shutil
+
+    results, out = Path(results), Path(out)
+    if not results.is_dir():
+        raise ConfigError(f"--reuse-results {results}: no such folder (the committed evaluations are under docs/results)")
+    runs = Path(runs) if runs is not None else out / "runs"
+    pairs: list[tuple[Path, Path]] = []
+    g = suite.table1
+    for scenario in g.scenarios:
+        for method in g.methods:
+            for seed in g.seeds:
+                name = _run(suite, scenario, method, seed).name
+                pairs.append((results / "stage1" / name, runs / name))
+                if method in suite.fig3_methods and seed == suite.fig3_seed:
+                    pairs.append((results / "fig3" / name, out / "fig3" / name))
+        pairs += [(results / "figs45" / f"recog-{kind}-{scenario}.csv", out / "figs45" / f"recog-{kind}-{scenario}.csv")
+                  for kind in ("curves", "episode")]
+    copied = 0
+    for src, dst in pairs:
+        files = [src] if src.is_file() else sorted(f for f in src.rglob("*.csv") if f.is_file()) if src.is_dir() else []
+        for f in files:
+            target = dst if f == src else dst / f.relative_to(src)
+            if target.exists():
+                continue
+            target.parent.mkdir(parents=True, exist_ok=True)
+            tmp = target.with_name(target.name + ".tmp")
+            shutil.copyfile(f, tmp)
+            os.replace(tmp, target)
+            copied += 1
+    return copied
+
+
 def print_plan(suite: Suite, out: Path, train: bool, file=None, runs: Path | None = None) -> None:
     file = file or sys.stdout  # at call time (a captured or redirected stdout)
     g = suite.table1
