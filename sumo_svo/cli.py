@@ -377,7 +377,7 @@ def cmd_voi(args: argparse.Namespace) -> int:
     cfg = env_config(args)
     report = run_voi(cfg, args.checkpoint, args.sources, args.episodes, args.seed, args.out, device=args.device,
                      from_csv=args.from_csv, window=args.window, resamples=args.resamples, progress=not args.quiet,
-                     reuse=args.reuse, metadata=scenario_meta)
+                     reuse=args.reuse or bool(args.reuse_from), metadata=scenario_meta, reuse_from=args.reuse_from)
     print(report)
     return 0
 
@@ -391,7 +391,8 @@ def cmd_shared_svo(args: argparse.Namespace) -> int:
     values = args.values or ([0.0, 0.5, 1.0] if args.quick else list(DEFAULT_VALUES))
     episodes = 10 if args.quick and args.episodes == 200 else args.episodes
     paths = evaluate_shared_svo(cfg, args.checkpoint, values, episodes, args.seed, args.out, device=args.device,
-                                progress=not args.quiet, reuse=args.reuse, metadata=scenario_meta)
+                                progress=not args.quiet, reuse=args.reuse or bool(args.reuse_from), metadata=scenario_meta,
+                                reuse_from=args.reuse_from)
     from .analysis.shared_svo import shared_svo_table
 
     print(shared_svo_table([f"{Path(args.checkpoint).parent.name}={args.out}"], resamples=2000))
@@ -415,7 +416,8 @@ def cmd_recog_curves(args: argparse.Namespace) -> int:
         episode_seed = args.seed if args.episode_seed is None else args.episode_seed
         RecognitionSource(next(iter(recog.values()))).check_held_out(episode_seed, 1, cfg.scenario)
     df = collect_curves(cfg, args.checkpoint, recog, agents, episodes, args.seed, args.csv, device=args.device,
-                        progress=not args.quiet, metadata=scenario_meta, reuse=args.reuse)
+                        progress=not args.quiet, metadata=scenario_meta, reuse=args.reuse or bool(args.reuse_from),
+                        reuse_from=args.reuse_from)
     from .analysis.recognition import curves_summary, plot_curves
 
     print(curves_summary(df))
@@ -429,7 +431,8 @@ def cmd_recog_curves(args: argparse.Namespace) -> int:
         variant, path = next(iter(recog.items()))
         seed = args.seed if args.episode_seed is None else args.episode_seed
         collect_episode_trace(cfg, args.checkpoint, variant, path, seed,
-                              args.episode_csv, device=args.device, metadata=scenario_meta, reuse=args.reuse)
+                              args.episode_csv, device=args.device, metadata=scenario_meta,
+                              reuse=args.reuse or bool(args.reuse_from), reuse_from=args.reuse_from)
         print(f"traced episode (seed {seed}, {variant}): {args.episode_csv}")
     return 0
 
@@ -610,6 +613,12 @@ def add_analysis_parsers(sub) -> None:
     p.set_defaults(func=cmd_plot)
 
 
+def add_reuse_from(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--reuse-from", metavar="DIR", help="with --reuse (implied): CSVs of the same names in DIR that hold "
+                   "exactly this evaluation (checked as in --out: checkpoint SHA-256, config, seeds, count) are copied "
+                   "into --out instead of being made again, e.g. the committed ones under docs/results")
+
+
 def add_torch_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", default="cpu")
     p.add_argument("--threads", type=int, default=1,
@@ -720,6 +729,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--from-csv", action="store_true", help="only recompute the report from the CSVs in --out")
     p.add_argument("--reuse", action="store_true",
                    help="skip sources whose CSVs in --out already hold this evaluation (same checkpoint, seeds, count)")
+    add_reuse_from(p)
     p.add_argument("--window", type=float, default=3.0, help="seconds within which two agents contest a conflict point")
     p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples")
     add_torch_args(p)
@@ -735,6 +745,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="episode k uses seed SEED + k for every value (paired)")
     p.add_argument("--out", required=True, help="folder for eval-svo<phi>.csv and agents-svo<phi>.csv")
     p.add_argument("--reuse", action="store_true", help="skip values whose CSVs in --out already hold this evaluation")
+    add_reuse_from(p)
     add_torch_args(p)
     p.set_defaults(func=cmd_shared_svo)
 
@@ -751,6 +762,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                 "and renamed when complete (the same command resumes a partial one)")
     p.add_argument("--reuse", action="store_true", help="read, not collect, a --csv (and --episode-csv) that already holds "
                                                         "this collection: the same checkpoints by SHA-256, config, seeds, plan")
+    add_reuse_from(p)
     p.add_argument("--plot", help="also draw the two panels to this image file")
     p.add_argument("--episode-csv", help="also trace one episode at the largest agent count with the first --recog network "
                                          "(the paper's Fig. 5 as data: every agent's position, SVO and recognition error "
@@ -794,6 +806,8 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--runs", default="runs", help="folder of the run folders and tables")
     p.add_argument("--checkpoints", default="checkpoints", help="committed runs that are used as is when of the same recipe")
     p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples of the tables")
+    p.add_argument("--reuse-from", metavar="DIR", help="kept evaluations (docs/results/stage1: DIR/<run>/voi/): each "
+                   "evaluation takes the CSVs there that hold exactly it (checkpoint SHA-256, config, seeds, count)")
     p.add_argument("--no-train", action="store_true",
                    help="train nothing: evaluate the run folders and committed runs there are, list the others")
     p.add_argument("--dry-run", action="store_true", help="print what would run and stop")
@@ -814,9 +828,9 @@ def add_sweep_parser(sub) -> None:
     p.add_argument("--checkpoints", default="checkpoints", help="the committed runs evaluated without --train")
     p.add_argument("--runs", help="Table I's run folders (default OUT/runs); the --runs of an earlier sweep reuses "
                                   "its runs and evaluations")
-    p.add_argument("--reuse-results", metavar="DIR", help="start from the evaluation CSVs committed under DIR (docs/results): "
-                   "copied where the suite looks for its own, each reused only where it holds exactly this evaluation "
-                   "(the checkpoint's SHA-256, episodes, seeds, config); not with --train")
+    p.add_argument("--reuse-results", metavar="DIR", help="kept evaluations (docs/results: stage1/<run>/voi/, fig3/<run>/, "
+                   "figs45/): every evaluation of the suite takes the CSVs there that hold exactly it (the checkpoint's "
+                   "SHA-256, episodes, seeds, config), checked as --reuse checks its own; not with --train")
     p.add_argument("--jobs", "--workers", dest="workers", type=int, default=2, help="tasks at a time (default 2)")
     p.add_argument("--ray-address", metavar="auto|HOST:PORT|local", help="run the tasks on Ray (as sweep)")
     p.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples of the tables")
@@ -861,7 +875,7 @@ def cmd_keep(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from .experiments.reproduce import Suite, print_plan, print_status, reproduce, take_results
+    from .experiments.reproduce import Suite, print_plan, print_status, reproduce
     from .experiments.sweep import Commands
     from .pool import make_pool
 
@@ -886,20 +900,12 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     out = Path(args.out or ("out/reproduce-quick" if args.quick else "out/reproduce"))
     runs = Path(args.runs) if args.runs else None
     print_plan(suite, out, args.train, runs=runs)
-    if args.reuse_results:
-        if args.train:
-            raise ConfigError("--reuse-results with --train: a retrained run has other checkpoints, so no committed "
-                              "evaluation holds it; leave one of the two out")
-        if not args.dry_run:
-            n = take_results(suite, args.reuse_results, out, runs)
-            print(f"[reproduce] {n} committed evaluation CSVs copied from {args.reuse_results} (each reused only where "
-                  "it holds exactly this suite's evaluation)", file=sys.stderr)
     if args.dry_run:
         print_status(suite, Commands(main, train_config_of), out, args.checkpoints, args.train, runs)
         return 0
     with make_pool(args.workers, args.ray_address) as pool:
         return reproduce(suite, Commands(main, train_config_of), pool, out, args.checkpoints, args.train, args.resamples,
-                         runs=runs)
+                         runs=runs, results=args.reuse_results)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -928,20 +934,23 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         grid.train = False
     grid = grid.validate()
     commands = Commands(main, train_config_of)
+    reuse_from = Path(args.reuse_from) if args.reuse_from else None
+    if reuse_from is not None and not reuse_from.is_dir():
+        raise ConfigError(f"--reuse-from {reuse_from}: no such folder (the kept evaluations are under docs/results/stage1)")
     if args.status:
         from .experiments.status import grid_status, status_table
 
         print(status_table(grid_status(grid, Path(args.runs), Path(args.checkpoints), train_config_of)))
         return 0
     if args.dry_run:
-        p = plan(grid, commands, Path(args.runs), Path(args.checkpoints), args.workers, args.resamples)
+        p = plan(grid, commands, Path(args.runs), Path(args.checkpoints), args.workers, args.resamples, reuse_from)
         for task in p.tasks:
             print(f"{task.name}: sumo-svo {' '.join(task.args[1])}")
             for follow in p.follow_ups.get(task.name, []):
                 print(f"  then {follow.name}: sumo-svo {' '.join(follow.args[1])}")
         return 0
     with make_pool(args.workers, args.ray_address) as pool:
-        return run_sweep(grid, commands, pool, args.runs, args.checkpoints, args.resamples)
+        return run_sweep(grid, commands, pool, args.runs, args.checkpoints, args.resamples, reuse_from)
 
 
 def train_config_of(argv: list[str]):

@@ -89,6 +89,18 @@ def run_metadata(**extra) -> dict:
     return {"sumo_svo": __version__, "commit": git_commit(), "python": sys.version.split()[0], **extra}
 
 
+def drop_partial_line(path: str | os.PathLike) -> bool:
+    """Truncate a last line without its newline (an interrupted write). Returns True if one was dropped."""
+    with open(path, "rb+") as fh:
+        data = fh.read()
+        if not data or data.endswith(b"\n"):
+            return False
+        cut = data.rfind(b"\n") + 1
+        fh.truncate(cut)
+    print(f"[sumo-svo] {path}: dropped a half-written last line", file=sys.stderr)
+    return True
+
+
 class CsvLog:
     """Append-only CSV with a metadata comment line and a header; every row is flushed at once."""
 
@@ -97,7 +109,7 @@ class CsvLog:
         self.columns = list(columns)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if resume and self.path.exists() and self.path.stat().st_size > 0:
-            self.dropped_partial = self._drop_partial_line()
+            self.dropped_partial = drop_partial_line(self.path)
             self._migrate_header()
             self._fh = open(self.path, "a", newline="", encoding="utf-8")
         else:
@@ -106,17 +118,6 @@ class CsvLog:
             self._fh.write("# " + json.dumps(metadata, sort_keys=True, default=str) + "\n")
             self._write_line(self.columns)
         self._closed = False
-
-    def _drop_partial_line(self) -> bool:
-        """Truncate a last line without its newline (an interrupted write). Returns True if one was dropped."""
-        with open(self.path, "rb+") as fh:
-            data = fh.read()
-            if data.endswith(b"\n"):
-                return False
-            cut = data.rfind(b"\n") + 1
-            fh.truncate(cut)
-        print(f"[sumo-svo] {self.path}: dropped a half-written last line", file=sys.stderr)
-        return True
 
     def _migrate_header(self) -> None:
         """A file written before columns were added: rewrite it (atomically) under today's header, the new

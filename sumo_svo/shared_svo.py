@@ -25,13 +25,14 @@ def value_spec(phi: float) -> str:
 
 def evaluate_shared_svo(cfg: EnvConfig, checkpoint: str, values: list[float], episodes: int, seed: int, out: str | Path,
                         device: str = "cpu", progress: bool = True, reuse: bool = False,
-                        metadata: dict | None = None) -> list[Path]:
+                        metadata: dict | None = None, reuse_from: str | Path | None = None) -> list[Path]:
     """Evaluate `checkpoint` with svo = phi for each phi of `values` (cfg's other settings kept); returns the
-    per-episode CSVs in the order of `values`."""
+    per-episode CSVs in the order of `values`. With `reuse`, a value whose CSVs in `out`, or else in
+    `reuse_from` (copied, after the same check), already hold this evaluation is not run again."""
     from .checkpoint import sha256
     from .env import SVOEnv
     from .evaluate import CheckpointRun, evaluate_checkpoint
-    from .voi import already_evaluated
+    from .voi import reused
 
     if not values or len(set(values)) != len(values) or not all(0.0 <= v <= 1.0 for v in values):
         raise ConfigError(f"--values {values}: give distinct SVOs in [0, 1]")
@@ -46,7 +47,8 @@ def evaluate_shared_svo(cfg: EnvConfig, checkpoint: str, values: list[float], ep
         phi_cfg = dataclasses.replace(cfg, svo=str(float(phi))).validate()
         csv, agents = out / f"eval-{spec}.csv", out / f"agents-{spec}.csv"
         paths.append(csv)
-        if reuse and already_evaluated(out, spec, checkpoint, episodes, seed, phi_cfg, sha, neighbour_svo=None):
+        if reuse and reused(out, Path(reuse_from) if reuse_from else None, spec, checkpoint, episodes, seed, phi_cfg, sha,
+                            neighbour_svo=None):
             continue
         env = SVOEnv(phi_cfg)
         try:

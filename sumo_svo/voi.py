@@ -63,6 +63,24 @@ def already_evaluated(out: Path, spec: str, checkpoint: str, episodes: int, seed
             and {int(r["episode"]) for r in agents} == set(range(episodes)))
 
 
+def reused(out: Path, reuse_from: Path | None, spec: str, checkpoint: str, episodes: int, seed: int, cfg: EnvConfig,
+           sha: str, neighbour_svo: str | None = "", source_sha: str | None = None) -> bool:
+    """Whether this evaluation of `spec` need not run: its CSVs in `out` already hold it (already_evaluated),
+    or those of the same names in `reuse_from` (committed evaluations, e.g. docs/results/stage1/<run>/voi) do,
+    and are then copied into `out` (each atomically; files of `out` that do not hold it are replaced). A CSV
+    is never taken without that check."""
+    if already_evaluated(out, spec, checkpoint, episodes, seed, cfg, sha, neighbour_svo, source_sha):
+        return True
+    if reuse_from is None or not already_evaluated(Path(reuse_from), spec, checkpoint, episodes, seed, cfg, sha,
+                                                   neighbour_svo, source_sha):
+        return False
+    from .checkpoint import atomic_write_bytes
+
+    for name in (f"eval-{slug(spec)}.csv", f"agents-{slug(spec)}.csv"):
+        atomic_write_bytes(Path(out) / name, (Path(reuse_from) / name).read_bytes())
+    return True
+
+
 def _sha(path) -> str:
     from .checkpoint import sha256
 
@@ -70,10 +88,11 @@ def _sha(path) -> str:
 
 
 def evaluate_sources(cfg: EnvConfig, checkpoint: str, sources: list[str], episodes: int, seed: int, out: Path,
-                     device: str = "cpu", progress: bool = True, reuse: bool = False, metadata: dict | None = None) -> None:
+                     device: str = "cpu", progress: bool = True, reuse: bool = False, metadata: dict | None = None,
+                     reuse_from: Path | None = None) -> None:
     """One evaluation per source, all on seeds seed .. seed + episodes - 1, CSVs into `out` (their metadata
     line holds `metadata` too); with `reuse`, sources whose CSVs already hold exactly this evaluation are not
-    run again."""
+    run again, in `out` or else in `reuse_from` (copied into `out`: `reused`)."""
     from .env import SVOEnv
     from .evaluate import CheckpointRun, evaluate_checkpoint
     from .recognition import source as _recog  # noqa: F401 (registers recog:PATH and recog-mean:PATH)
@@ -84,8 +103,8 @@ def evaluate_sources(cfg: EnvConfig, checkpoint: str, sources: list[str], episod
         check_held_out(src, seed, episodes, cfg.scenario)
     sha = _sha(checkpoint) if reuse else ""  # once for every source's check
     todo = [(spec, src) for spec, src in zip(sources, parsed)
-            if not (reuse and already_evaluated(out, spec, checkpoint, episodes, seed, cfg, sha,
-                                                source_sha=getattr(src, "fingerprint", None)))]
+            if not (reuse and reused(out, reuse_from, spec, checkpoint, episodes, seed, cfg, sha,
+                                     source_sha=getattr(src, "fingerprint", None)))]
     if not todo:
         return
     env = SVOEnv(cfg)
@@ -266,7 +285,8 @@ def _bin_names() -> list[str]:
 
 def run_voi(cfg: EnvConfig, checkpoint: str, sources: list[str], episodes: int, seed: int, out: str | Path,
             device: str = "cpu", from_csv: bool = False, window: float = 3.0, resamples: int = 10_000,
-            progress: bool = True, reuse: bool = False, metadata: dict | None = None) -> str:
+            progress: bool = True, reuse: bool = False, metadata: dict | None = None,
+            reuse_from: str | Path | None = None) -> str:
     if episodes < 1:
         raise ConfigError(f"--episodes {episodes}: need at least 1")
     if resamples < 100:
@@ -282,7 +302,8 @@ def run_voi(cfg: EnvConfig, checkpoint: str, sources: list[str], episodes: int, 
     if from_csv:
         check_csv_held_out(out, sources, cfg.scenario)
     else:
-        evaluate_sources(cfg, checkpoint, sources, episodes, seed, out, device, progress, reuse, metadata)
+        evaluate_sources(cfg, checkpoint, sources, episodes, seed, out, device, progress, reuse, metadata,
+                         Path(reuse_from) if reuse_from else None)
     text, numbers = report(out, sources, cfg.decision_dt, window, resamples, title=str(checkpoint))
     from .checkpoint import atomic_write_bytes
 

@@ -320,6 +320,14 @@ def test_a_grid_that_trains_nothing_skips_what_is_neither_there_nor_committed(tm
     assert argv[argv.index("--sources") + 1:][:3] == ["true", "noise", "constant:0.5"] and "--reuse" == argv[argv.index("--sources") + 4]
     assert p.tasks[1].args[4] == ["eval-true.csv", "eval-noise.csv", "eval-constant-0.5.csv"]
     assert any("recog:checkpoints/recog-bottleneck-nowhere/best.pt not evaluated: no such network file" in n for _, n in p.notes)
+    assert "--reuse-from" not in argv
+    # kept evaluations (docs/results/stage1 by `sumo-svo keep --results`): each run's voi is told where its are
+    kept = tmp_path / "kept"
+    (kept / "bottleneck-truesvo-sparse-s0" / "voi").mkdir(parents=True)
+    p = plan(grid.validate(), COMMANDS, tmp_path / "runs", ROOT / "checkpoints", 1, 100, reuse_from=kept)
+    macad, truesvo = (t.args[1] for t in p.tasks)
+    assert "--reuse-from" not in macad  # nothing kept for it
+    assert truesvo[truesvo.index("--reuse-from") + 1] == str((kept / "bottleneck-truesvo-sparse-s0" / "voi").resolve())
     grid.sources = {}
     grid.methods, grid.sources = ["ownsvo", "macad"], {}
     p = plan(grid.validate(), COMMANDS, tmp_path / "runs", tmp_path / "nothing", 1, 100)

@@ -170,7 +170,7 @@ def test_an_interrupted_collection_resumes_to_the_rows_of_an_uninterrupted_one(t
     assert set(zip(done["n_agents"], done["episode"])) == {(8, 0), (8, 1)}
     # a torn last row (an interruption inside a write) is dropped with the rest of that episode
     with open(partial, "a", encoding="utf-8") as fh:
-        fh.write("bottleneck,full,8,1,20001,3,0.2")
+        fh.write("bottlene")
 
     calls.clear()
     monkeypatch.setattr(evaluate, "run_episode", lambda *a, **k: (calls.append(k.get("n_agents")), real(*a, **k))[1])
@@ -206,6 +206,11 @@ def test_reuse_reads_a_csv_of_the_same_collection_and_collects_another(tmp_path,
     assert cli_main(argv()) == 0  # the same collection and episode: read, nothing run
     assert calls == [] and (csv.read_bytes(), trace.read_bytes()) == before
     assert "| full | 6 | 1 |" in capsys.readouterr().out
+    elsewhere = tmp_path / "elsewhere"  # --reuse-from: the same files kept in another folder are taken
+    moved = [*argv()[:argv().index("--csv")], "--csv", str(elsewhere / "curves.csv"), "--episode-csv",
+             str(elsewhere / "episode.csv"), "--quiet", "--reuse-from", str(tmp_path)]
+    assert cli_main(moved) == 0 and calls == []
+    assert ((elsewhere / "curves.csv").read_bytes(), (elsewhere / "episode.csv").read_bytes()) == before
     assert cli_main(argv(horizon=8)) == 0  # another environment config: collected again, both files
     assert calls == [6, None] and read_metadata(csv)["config"]["horizon"] == 8
     assert read_metadata(trace)["config"]["horizon"] == 8

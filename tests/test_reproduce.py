@@ -324,36 +324,28 @@ def test_table_one_notes_a_recog_row_whose_network_learned_another_policy(tmp_pa
     assert len(notes) == 1 and notes[0].startswith("Recog (training seed 1): ") and "serves here, runs/s1/best.pt" in notes[0]
 
 
-def test_reuse_results_copies_the_committed_evaluations_where_the_suite_looks_and_overwrites_nothing(tmp_path, capsys):
-    from sumo_svo.experiments.reproduce import take_results
+
+def test_reuse_results_hands_each_evaluation_its_kept_folder_and_is_refused_with_train(tmp_path, capsys):
+    # The kept evaluations are not copied anywhere by the suite: each evaluation command is told where they
+    # are (--reuse-from) and takes a CSV only after its own --reuse check (tests/test_svo_sources.py).
+    from sumo_svo.experiments.reproduce import figure_tasks
 
     suite = Suite.from_toml(ROOT / "grids" / "reproduce.toml").validate()
-    results, out = tmp_path / "results", tmp_path / "out"
-    files = {"stage1/bottleneck-macad-s1/eval-200.csv": "a", "stage1/bottleneck-macad-s1/voi/eval-none.csv": "b",
-             "stage1/merge-truesvo-s2/voi/eval-recog-recog-merge-s2-full.csv": "c",
-             "stage1/bottleneck-macad-s1/voi/voi.md": "not a CSV", "stage1/bottleneck-macad-s9/voi/eval-none.csv": "no such run",
-             "fig3/bottleneck-copo-s0/eval-svo0.5.csv": "d", "fig3/bottleneck-copo-s1/eval-svo0.5.csv": "not fig 3's seed",
-             "figs45/recog-curves-merge.csv": "e", "figs45/recog-episode-merge.csv": "f"}
-    for rel, text in files.items():
-        (results / rel).parent.mkdir(parents=True, exist_ok=True)
-        (results / rel).write_text(text)
-    mine = out / "runs" / "bottleneck-macad-s1" / "voi" / "eval-none.csv"
-    mine.parent.mkdir(parents=True)
-    mine.write_text("made here")
-
-    assert take_results(suite, results, out) == 5
-    assert mine.read_text() == "made here"  # a file already there stays as it is
-    assert (out / "runs" / "bottleneck-macad-s1" / "eval-200.csv").read_text() == "a"
-    assert (out / "runs" / "merge-truesvo-s2" / "voi" / "eval-recog-recog-merge-s2-full.csv").read_text() == "c"
-    assert (out / "fig3" / "bottleneck-copo-s0" / "eval-svo0.5.csv").read_text() == "d"
-    assert (out / "figs45" / "recog-curves-merge.csv").read_text() == "e"
-    assert (out / "figs45" / "recog-episode-merge.csv").read_text() == "f"
-    assert not (out / "runs" / "bottleneck-macad-s9").exists() and not (out / "fig3" / "bottleneck-copo-s1").exists()
-    assert not (out / "runs" / "bottleneck-macad-s1" / "voi" / "voi.md").exists()
-    assert take_results(suite, results, out, runs=tmp_path / "elsewhere") == 3  # Table I's into --runs; the figures' are there
-    assert (tmp_path / "elsewhere" / "bottleneck-macad-s1" / "voi" / "eval-none.csv").read_text() == "b"
-
-    with pytest.raises(ConfigError, match="no such folder"):
-        take_results(suite, tmp_path / "nothing", out)
-    assert main(["reproduce", "--train", "--reuse-results", str(results), "--out", str(out)]) == 2
+    results = tmp_path / "results"
+    for rel in ("fig3/bottleneck-macad-s0", "figs45"):
+        (results / rel).mkdir(parents=True)
+    tasks, _ = figure_tasks(suite, Commands(main, train_config_of), tmp_path / "out", tmp_path / "runs",
+                            (ROOT / "checkpoints").resolve(), results=results)
+    argv = {t.name: t.args[1] for t in tasks}
+    macad = argv["fig3 bottleneck-macad-s0"]
+    assert macad[macad.index("--reuse-from") + 1] == str((results / "fig3" / "bottleneck-macad-s0").resolve())
+    assert "--reuse-from" not in argv["fig3 bottleneck-truesvo-s0"]  # nothing kept for it: nothing to take
+    curves = argv["figs45 bottleneck"]
+    assert curves[curves.index("--reuse-from") + 1] == str((results / "figs45").resolve())
+    plain, _ = figure_tasks(suite, Commands(main, train_config_of), tmp_path / "out", tmp_path / "runs",
+                            (ROOT / "checkpoints").resolve())
+    assert plain and not any("--reuse-from" in t.args[1] for t in plain)
+    assert main(["reproduce", "--train", "--reuse-results", str(results), "--out", str(tmp_path / "o")]) == 2
     assert "--reuse-results with --train" in capsys.readouterr().err
+    assert main(["reproduce", "--reuse-results", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")]) == 2
+    assert "no such folder" in capsys.readouterr().err

@@ -28,6 +28,17 @@ def test_shared_svo_evaluates_every_value_on_the_same_episodes(tmp_path):
     before = (out / "eval-svo0.csv").stat().st_mtime_ns
     assert main(args + ["--reuse"]) == 0
     assert (out / "eval-svo0.csv").stat().st_mtime_ns == before  # reused, not run again
+    # --reuse-from: another folder takes the kept CSVs of the same evaluation, after the same check
+    import sumo_svo.evaluate as evaluate
+
+    other = tmp_path / "other"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(evaluate, "evaluate_checkpoint", lambda *a, **k: pytest.fail("a kept evaluation was run again"))
+        assert main([*args[:args.index("--out")], "--out", str(other), "--quiet", "--reuse-from", str(out)]) == 0
+    assert all((other / n).read_bytes() == (out / n).read_bytes() for n in ("eval-svo0.csv", "agents-svo1.csv"))
+    changed = [*args[:args.index("--episodes")], "--episodes", "1", *args[args.index("--agents"):args.index("--out")]]
+    assert main([*changed, "--out", str(tmp_path / "third"), "--quiet", "--reuse-from", str(out)]) == 0
+    assert len(read_rows(tmp_path / "third" / "eval-svo0.csv")) == 1  # another count: evaluated, not taken
     text = shared_svo_table([f"a={out}", f"b={out}"], reference="a", resamples=200)
     assert "| 0 |" in text and "| 1 |" in text and "+0.0 [+0.0, +0.0]" in text  # a folder against itself
 

@@ -285,3 +285,32 @@ def test_a_recognition_evaluation_is_reused_only_for_the_same_network_file(tmp_p
         fh.write(b"\0")
     with pytest.raises(ConfigError, match="changed since this evaluation began"):
         src._ensure(type("Env", (), {"scenario": type("S", (), {"name": "bottleneck"})(), "features": None})())
+
+
+def test_reuse_from_takes_a_kept_evaluation_only_after_the_same_check(tmp_path):
+    import json
+
+    from sumo_svo.checkpoint import sha256
+    from sumo_svo.config import EnvConfig
+    from sumo_svo.voi import reused
+
+    cfg = EnvConfig(scenario="bottleneck", n_agents=20).validate()
+    ck = tmp_path / "best.pt"
+    ck.write_bytes(b"weights")
+    kept, out = tmp_path / "kept", tmp_path / "out"
+    kept.mkdir()
+    out.mkdir()
+    meta = {"checkpoint_sha256": sha256(ck), "neighbour_svo": "true", "config": cfg.to_dict()}
+    (kept / "eval-true.csv").write_text("# " + json.dumps(meta) + "\nepisode,seed\n0,5\n1,6\n")
+    (kept / "agents-true.csv").write_text("# {}\nepisode,agent\n0,a\n1,a\n")
+    (out / "eval-true.csv").write_text("# {}\nepisode,seed\n0,9\n")  # another evaluation's, to be replaced
+
+    assert not reused(out, kept, "true", str(ck), 2, 6, cfg, sha256(ck))  # other seeds: not taken
+    assert not reused(out, kept, "true", str(ck), 2, 5, cfg, "0" * 64)  # another checkpoint: not taken
+    assert not reused(out, None, "true", str(ck), 2, 5, cfg, sha256(ck))
+    assert (out / "eval-true.csv").read_text().endswith("0,9\n") and not (out / "agents-true.csv").exists()
+    assert reused(out, kept, "true", str(ck), 2, 5, cfg, sha256(ck))
+    for name in ("eval-true.csv", "agents-true.csv"):
+        assert (out / name).read_bytes() == (kept / name).read_bytes()
+    (kept / "eval-true.csv").unlink()
+    assert reused(out, kept, "true", str(ck), 2, 5, cfg, sha256(ck))  # now held in out itself

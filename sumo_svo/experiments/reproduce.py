@@ -364,9 +364,10 @@ def _run_tasks(pool: Pool, tasks: list[Task], notes: list[str],
 
 
 def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkpoints: Path | None,
-                 train: bool = False) -> tuple[list[Task], list[str]]:
+                 train: bool = False, results: Path | None = None) -> tuple[list[Task], list[str]]:
     """Phase 2: the shared-SVO evaluations (Fig. 3) and the recognition curves (Figs. 4-5); notes on what
-    could not run."""
+    could not run. `results`: kept evaluations (docs/results: fig3/<run>/, figs45/) each command takes where
+    they hold exactly its evaluation (`--reuse-from`)."""
     cwd, tasks, notes = os.getcwd(), [], []
     remedy = _remedy(out, train)
     for scenario in suite.table1.scenarios:
@@ -382,6 +383,8 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
             argv = ["shared-svo", "--checkpoint", str(ckpt), "--out", str(out / "fig3" / run.name), "--episodes",
                     str(suite.fig3_episodes), "--seed", str(suite.table1.eval_seed), "--reuse", "--quiet",
                     "--values", *[f"{v:g}" for v in suite.fig3_values]]
+            if results is not None and (results / "fig3" / run.name).is_dir():
+                argv += ["--reuse-from", str((results / "fig3" / run.name).resolve())]
             tasks.append(Task(f"fig3 {run.name}", cli_task, (commands.main, argv, cwd), log=str(out / "logs" / f"fig3-{run.name}.log")))
         run = _run(suite, scenario, suite.figs45_method, suite.figs45_seed)
         ckpt = best_checkpoint(run, runs, checkpoints)
@@ -401,6 +404,8 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
                 "--agents", *[str(a) for a in suite.figs45_agents], "--episodes", str(suite.figs45_episodes),
                 "--seed", str(suite.figs45_episode_seed), "--csv", str(out / "figs45" / f"recog-curves-{name}.csv"),
                 "--episode-csv", str(out / "figs45" / f"recog-episode-{name}.csv"), "--reuse"]
+        if results is not None and (results / "figs45").is_dir():
+            argv += ["--reuse-from", str((results / "figs45").resolve())]
         tasks.append(Task(f"figs45 {name}", cli_task, (commands.main, argv, cwd), log=str(out / "logs" / f"figs45-{name}.log")))
     return tasks, notes
 
@@ -600,13 +605,23 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
 
 
 def reproduce(suite: Suite, commands: Commands, pool: Pool, out: str | Path, checkpoints: str | Path | None = "checkpoints",
-              train: bool = False, resamples: int = 10_000, runs: str | Path | None = None) -> int:
+              train: bool = False, resamples: int = 10_000, runs: str | Path | None = None,
+              results: str | Path | None = None) -> int:
     """Run the suite's phases on `pool` into `out`; returns the exit status: 0 when everything was made, 1
     when a task failed (or stage 2 could not start), else 130 when a stop request ended it early (the same
     command resumes). Table I's run folders are `runs` (default `out`/runs): given the folder of an earlier
     sweep, its trained runs are used and its evaluations reused where they hold exactly Table I's (the same
-    checkpoint, episodes and seeds)."""
+    checkpoint, episodes and seeds). `results` (docs/results; not with `train`): kept evaluations, which
+    every evaluation of the suite takes where they hold exactly it (stage1/<run>/voi/, fig3/<run>/, figs45/),
+    checked as its own --reuse checks its output folder."""
     out = Path(out)
+    if results is not None:
+        results = Path(results)
+        if train:
+            raise ConfigError("--reuse-results with --train: a retrained run has other checkpoints, so no kept "
+                              "evaluation holds it; leave one of the two out")
+        if not results.is_dir():
+            raise ConfigError(f"--reuse-results {results}: no such folder (the kept evaluations are under docs/results)")
     runs = Path(runs) if runs is not None else out / "runs"
     ckpts = None if (train or checkpoints is None) else Path(checkpoints).resolve()
     suite = suite.with_networks(runs, train, ckpts)
@@ -622,7 +637,8 @@ def reproduce(suite: Suite, commands: Commands, pool: Pool, out: str | Path, che
     if train:  # the networks stage 2 trains come later: their rows are evaluated in the second pass below
         later = suite.trained_sources(runs)
         grid = dataclasses.replace(grid, sources={m: [x for x in v if x not in later] for m, v in grid.sources.items()})
-    status = run_sweep(grid, commands, pool, runs, ckpts if ckpts else out / "no-committed-runs", resamples)
+    status = run_sweep(grid, commands, pool, runs, ckpts if ckpts else out / "no-committed-runs", resamples,
+                       results / "stage1" if results is not None else None)
     failed = status == 1
     if status == STOPPED or pool.stop_requested:
         return stopped("Table I")
@@ -640,7 +656,7 @@ def reproduce(suite: Suite, commands: Commands, pool: Pool, out: str | Path, che
         failed = failed or status == 1
         if status == STOPPED or pool.stop_requested:
             return stopped("Table I's Recog rows")
-    tasks, figure_notes = figure_tasks(suite, commands, out, runs.resolve(), ckpts, train)
+    tasks, figure_notes = figure_tasks(suite, commands, out, runs.resolve(), ckpts, train, results)
     notes += figure_notes
     finished, n_failed = _run_tasks(pool, tasks, notes)
     failed = failed or n_failed > 0
@@ -649,45 +665,6 @@ def reproduce(suite: Suite, commands: Commands, pool: Pool, out: str | Path, che
     written = write_outputs(suite, out, runs, notes, resamples, train)
     _say(f"reproduce: {len(written)} tables and figures, listed in {out / 'README.md'}")
     return 1 if failed else 0
-
-
-def take_results(suite: Suite, results: str | Path, out: str | Path, runs: str | Path | None = None) -> int:
-    """Put the evaluation CSVs committed under `results` (docs/results: stage1/<run>/, fig3/<run>/, figs45/)
-    where this suite looks for its own (<runs>/<run>/, <out>/fig3/<run>/, <out>/figs45/), each file only where
-    none is yet, and return how many were copied. Nothing is trusted by being copied: every evaluation
-    checks a CSV before reusing it (the checkpoint's SHA-256, episodes, seeds and config, as `--reuse`
-    does) and makes again the ones that do not hold exactly its evaluation. For a suite of the committed
-    checkpoints only (a retrained run has other checkpoints, so none of its CSVs would hold)."""
-    import shutil
-
-    results, out = Path(results), Path(out)
-    if not results.is_dir():
-        raise ConfigError(f"--reuse-results {results}: no such folder (the committed evaluations are under docs/results)")
-    runs = Path(runs) if runs is not None else out / "runs"
-    pairs: list[tuple[Path, Path]] = []
-    g = suite.table1
-    for scenario in g.scenarios:
-        for method in g.methods:
-            for seed in g.seeds:
-                name = _run(suite, scenario, method, seed).name
-                pairs.append((results / "stage1" / name, runs / name))
-                if method in suite.fig3_methods and seed == suite.fig3_seed:
-                    pairs.append((results / "fig3" / name, out / "fig3" / name))
-        pairs += [(results / "figs45" / f"recog-{kind}-{scenario}.csv", out / "figs45" / f"recog-{kind}-{scenario}.csv")
-                  for kind in ("curves", "episode")]
-    copied = 0
-    for src, dst in pairs:
-        files = [src] if src.is_file() else sorted(f for f in src.rglob("*.csv") if f.is_file()) if src.is_dir() else []
-        for f in files:
-            target = dst if f == src else dst / f.relative_to(src)
-            if target.exists():
-                continue
-            target.parent.mkdir(parents=True, exist_ok=True)
-            tmp = target.with_name(target.name + ".tmp")
-            shutil.copyfile(f, tmp)
-            os.replace(tmp, target)
-            copied += 1
-    return copied
 
 
 def print_plan(suite: Suite, out: Path, train: bool, file=None, runs: Path | None = None) -> None:

@@ -106,8 +106,11 @@ def _rel(path: Path, base: Path | None = None) -> str:
         return str(path)
 
 
-def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers: int, resamples: int) -> Plan:
-    """The tasks of a sweep, with the reuse rules applied (see the module's docstring)."""
+def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers: int, resamples: int,
+         reuse_from: Path | None = None) -> Plan:
+    """The tasks of a sweep, with the reuse rules applied (see the module's docstring). `reuse_from`: a folder
+    of kept evaluations (docs/results/stage1: <run>/voi/), which each evaluation takes where they hold exactly it
+    (`sumo-svo voi --reuse-from`)."""
     from ..voi import slug
 
     runs, checkpoints = runs.resolve(), checkpoints.resolve()
@@ -161,6 +164,8 @@ def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers:
         argv = ["voi", "--checkpoint", str(source / "best.pt"), "--scenario", run.scenario, *svo,
                 "--episodes", str(grid.episodes), "--agents", str(grid.agents), "--seed", str(grid.eval_seed),
                 "--sources", *sources, "--reuse", "--out", str(voi), "--quiet", "--resamples", str(resamples)]
+        if reuse_from is not None and (Path(reuse_from) / run.name / "voi").is_dir():
+            argv += ["--reuse-from", str((Path(reuse_from) / run.name / "voi").resolve())]
         # The recipe's environment settings hold for its evaluation too (the spawn layout, density, horizon, ...).
         argv += [x for s in run.sets if s.startswith("env.") for x in ("--set", s[len("env."):])]
         log = str(runs / f"{run.name}.log")
@@ -180,14 +185,15 @@ def plan(grid: Grid, commands: Commands, runs: Path, checkpoints: Path, workers:
 
 
 def run_sweep(grid: Grid, commands: Commands, pool: Pool, runs: str | Path = "runs",
-              checkpoints: str | Path = "checkpoints", resamples: int = 10_000) -> int:
-    """Train and evaluate every run of `grid` on `pool`, then write the tables; returns the exit status."""
+              checkpoints: str | Path = "checkpoints", resamples: int = 10_000, reuse_from: str | Path | None = None) -> int:
+    """Train and evaluate every run of `grid` on `pool`, then write the tables; returns the exit status.
+    `reuse_from`: kept evaluations the evaluations may take (plan)."""
     from ..checkpoint import atomic_write_bytes
 
     grid = grid.validate()
     runs, checkpoints = Path(runs), Path(checkpoints)
     runs.mkdir(parents=True, exist_ok=True)
-    p = plan(grid, commands, runs, checkpoints, pool.workers, resamples)
+    p = plan(grid, commands, runs, checkpoints, pool.workers, resamples, Path(reuse_from) if reuse_from else None)
     _say(f"{len(grid.runs())} runs, {len(p.tasks)} task(s) to start on {pool.workers} worker(s) ({type(pool).__name__})")
     failed, stopped = [], []
 

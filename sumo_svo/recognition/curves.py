@@ -21,7 +21,8 @@ recognition checkpoints by SHA-256, scenario, environment config, seeds, agent c
 partial file's metadata line records them) resumes it: the rows of the last episode in the file are dropped
 (it may have been cut off between two rows) and the collection goes on from that episode. Each episode is
 reset from its own seed, so a resumed CSV holds the rows an uninterrupted one does. Another collection under
-the same name starts the partial file afresh.
+the same name starts the partial file afresh. As a training resumes, a collection resumes across code
+versions (the checkpoints and config are what is compared): its metadata line is the first run's.
 """
 from __future__ import annotations
 
@@ -158,14 +159,15 @@ def _open_collection(cfg: EnvConfig, decision: str | Path, recog: dict[str, str]
 
 def collect_curves(cfg: EnvConfig, decision: str | Path, recog: dict[str, str], agents: list[int], episodes: int,
                    seed: int, csv_path: str | Path, device: str = "cpu", progress: bool = True,
-                   metadata: dict | None = None, reuse: bool = False):
+                   metadata: dict | None = None, reuse: bool = False, reuse_from: str | Path | None = None):
     """Run `episodes` episodes at each agent count of `agents` in the environment `cfg` (curves_env_config),
     the decision checkpoint driving, every recognition network of `recog` ({label: path}) scoring the same
     steps; write the rows to `csv_path` (atomically: see the module docstring) and return them as a
     DataFrame. The CSV's metadata line names the decision checkpoint and its SHA-256 (as verified on load),
     the recognition checkpoints and theirs, the environment config, the seeds and counts, and `metadata`.
     With `reuse`, a complete CSV at `csv_path` that holds this very collection (RESUME_KEYS of its metadata
-    line) is read and returned, nothing run."""
+    line), or else one of the same name in the folder `reuse_from` (copied to `csv_path` after that check), is
+    read and returned, nothing run."""
     from tqdm import tqdm
 
     from ..analysis.recognition import CURVE_COLUMNS, read_curves
@@ -183,11 +185,11 @@ def collect_curves(cfg: EnvConfig, decision: str | Path, recog: dict[str, str], 
     env, policy, manifest, scenario, recog_meta, sources = _open_collection(cfg, decision, recog, device, seed, episodes)
     try:
         meta = run_metadata(decision=str(decision), checkpoint=str(decision), checkpoint_sha256=manifest["sha256"],
-                            method=policy.name, recog=recog, recog_sha256={v: r["sha256"] for v, r in recog_meta.items()},
+                            method=policy.name, recog=recog, recog_sha256={v: src.fingerprint for v, src in sources.items()},
                             recog_same_decision_policy={v: r["same_decision_policy"] for v, r in recog_meta.items()},
                             scenario=scenario, seed=seed, agents=agents, episodes=episodes, config=env.cfg.to_dict(),
                             **(metadata or {}))
-        if reuse and _holds(csv_path, meta, RESUME_KEYS):
+        if reuse and _reused(csv_path, reuse_from, meta, RESUME_KEYS):
             return read_curves(csv_path)
         start = _resume_point(partial, meta, agents, episodes)
         bar = tqdm(total=len(agents) * episodes, initial=start, disable=not progress, desc=f"{scenario}/recog-curves",
@@ -235,6 +237,20 @@ def _holds(csv_path: Path, meta: dict, keys: tuple[str, ...]) -> bool:
     return bool(old) and all(_same(old.get(k), meta.get(k)) for k in keys)
 
 
+def _reused(csv_path: Path, reuse_from: str | Path | None, meta: dict, keys: tuple[str, ...]) -> bool:
+    """_holds for `csv_path`, else for the file of that name in `reuse_from`, which is then copied to
+    `csv_path` (atomically)."""
+    if _holds(csv_path, meta, keys):
+        return True
+    if reuse_from is None or not _holds(Path(reuse_from) / csv_path.name, meta, keys):
+        return False
+    from ..checkpoint import atomic_write_bytes
+
+    csv_path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(csv_path, (Path(reuse_from) / csv_path.name).read_bytes())
+    return True
+
+
 def _same(a, b) -> bool:
     """Equal as the metadata line stores them (JSON: tuples as lists, keys sorted)."""
     import json
@@ -249,7 +265,7 @@ def _resume_point(partial: Path, meta: dict, agents: list[int], episodes: int) -
     before it are complete: rows are written episode after episode."""
     import sys
 
-    from ..metrics import read_metadata, read_rows, truncate_rows
+    from ..metrics import drop_partial_line, read_metadata, read_rows, truncate_rows
 
     if not partial.exists() or partial.stat().st_size == 0:
         return 0
@@ -259,6 +275,7 @@ def _resume_point(partial: Path, meta: dict, agents: list[int], episodes: int) -
         print(f"[recog-curves] {partial}: another collection's rows (they differ in {', '.join(differs)}); starting afresh",
               file=sys.stderr)
         return 0
+    drop_partial_line(partial)  # a row cut off in its write: not a row
     order = {n: i for i, n in enumerate(agents)}
 
     def index(row: dict) -> int:
@@ -280,14 +297,15 @@ def _resume_point(partial: Path, meta: dict, agents: list[int], episodes: int) -
 
 def collect_episode_trace(cfg: EnvConfig, decision: str | Path, variant: str, recog_path: str | Path, seed: int,
                           csv_path: str | Path, device: str = "cpu", metadata: dict | None = None,
-                          reuse: bool = False):
+                          reuse: bool = False, reuse_from: str | Path | None = None):
     """The paper's Fig. 5 as data: one episode (reset with `seed`, `cfg.n_agents` agents) of the decision
     checkpoint with the recognition network `recog_path` scoring every step; one row per (step, agent) alive
     at that step: its position, its true SVO and its own recognition error (the mean |phi_hat - phi| over
     the learned agents in its view, empty when it sees none; sumo_svo.analysis.recognition.TRACE_COLUMNS).
     Written atomically (to CSV.partial, renamed when the episode is over); returns it as a DataFrame.
     `sumo-svo plot recog-episode` draws it from the CSV alone. With `reuse`, a CSV at `csv_path` of this very
-    episode (TRACE_KEYS of its metadata line) is read and returned, nothing run."""
+    episode (TRACE_KEYS of its metadata line), or else one of the same name in `reuse_from` (copied), is read
+    and returned, nothing run."""
     from ..analysis.recognition import TRACE_COLUMNS, read_trace
     from ..evaluate import run_episode
     from ..metrics import CsvLog, recognition_errors, run_metadata
@@ -302,9 +320,9 @@ def collect_episode_trace(cfg: EnvConfig, decision: str | Path, variant: str, re
         src.reset(seed)
         meta = run_metadata(decision=str(decision), checkpoint=str(decision), checkpoint_sha256=manifest["sha256"],
                             method=policy.name, recog={variant: str(recog_path)},
-                            recog_sha256={variant: recog_meta[variant]["sha256"]}, scenario=scenario, seed=seed,
+                            recog_sha256={variant: sources[variant].fingerprint}, scenario=scenario, seed=seed,
                             config=env.cfg.to_dict(), decision_dt=env.cfg.decision_dt, **(metadata or {}))
-        if reuse and _holds(csv_path, meta, TRACE_KEYS):
+        if reuse and _reused(csv_path, reuse_from, meta, TRACE_KEYS):
             return read_trace(csv_path)
         rows_out: list[dict] = []
 
