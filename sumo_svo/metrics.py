@@ -214,8 +214,15 @@ def read_rows(path: str | os.PathLike) -> list[dict]:
 
 
 def read_metadata(path: str | os.PathLike) -> dict:
-    with open(path, encoding="utf-8") as fh:
-        first = fh.readline()
+    """The metadata comment line of a CSV (a .gz one too, as kept under docs/results), {} without one."""
+    if str(path).endswith(".gz"):
+        import gzip
+
+        with gzip.open(path, "rt", encoding="utf-8") as fh:
+            first = fh.readline()
+    else:
+        with open(path, encoding="utf-8") as fh:
+            first = fh.readline()
     return json.loads(first[1:]) if first.startswith("#") else {}
 
 

@@ -211,6 +211,18 @@ def test_reuse_reads_a_csv_of_the_same_collection_and_collects_another(tmp_path,
              str(elsewhere / "episode.csv"), "--quiet", "--reuse-from", str(tmp_path)]
     assert cli_main(moved) == 0 and calls == []
     assert ((elsewhere / "curves.csv").read_bytes(), (elsewhere / "episode.csv").read_bytes()) == before
+    import gzip  # the curves CSV kept compressed (docs/results/figs45/*.csv.gz): taken, decompressed; tables read it
+
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    (kept / "curves.csv.gz").write_bytes(gzip.compress(before[0]))
+    (kept / "episode.csv").write_bytes(before[1])
+    third = [*moved[:moved.index("--csv")], "--csv", str(tmp_path / "third" / "curves.csv"), "--episode-csv",
+             str(tmp_path / "third" / "episode.csv"), "--quiet", "--reuse-from", str(kept)]
+    assert cli_main(third) == 0 and calls == [] and (tmp_path / "third" / "curves.csv").read_bytes() == before[0]
+    capsys.readouterr()
+    assert cli_main(["table", "recog-curves", str(kept / "curves.csv.gz")]) == 0
+    assert "| full | 6 | 1 |" in capsys.readouterr().out
     assert cli_main(argv(horizon=8)) == 0  # another environment config: collected again, both files
     assert calls == [6, None] and read_metadata(csv)["config"]["horizon"] == 8
     assert read_metadata(trace)["config"]["horizon"] == 8

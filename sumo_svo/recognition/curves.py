@@ -238,16 +238,24 @@ def _holds(csv_path: Path, meta: dict, keys: tuple[str, ...]) -> bool:
 
 
 def _reused(csv_path: Path, reuse_from: str | Path | None, meta: dict, keys: tuple[str, ...]) -> bool:
-    """_holds for `csv_path`, else for the file of that name in `reuse_from`, which is then copied to
-    `csv_path` (atomically)."""
+    """_holds for `csv_path`, else for the file of that name in `reuse_from` (or that name + .gz, as the
+    larger curves CSVs are kept under docs/results), which is then copied to `csv_path` (atomically,
+    decompressed)."""
     if _holds(csv_path, meta, keys):
         return True
-    if reuse_from is None or not _holds(Path(reuse_from) / csv_path.name, meta, keys):
+    if reuse_from is None:
         return False
+    kept = next((f for f in (Path(reuse_from) / csv_path.name, Path(reuse_from) / f"{csv_path.name}.gz")
+                 if _holds(f, meta, keys)), None)
+    if kept is None:
+        return False
+    import gzip
+
     from ..checkpoint import atomic_write_bytes
 
+    data = kept.read_bytes()
     csv_path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(csv_path, (Path(reuse_from) / csv_path.name).read_bytes())
+    atomic_write_bytes(csv_path, gzip.decompress(data) if kept.suffix == ".gz" else data)
     return True
 
 
