@@ -248,6 +248,20 @@ def test_curves_summary_averages_steps_within_an_episode_first():
     rows.append(("bottleneck", "full", 8, 1, 101, 0, 0.1, 50))  # episode 1: one step at 0.1
     df = pd.DataFrame(rows, columns=recognition.CURVE_COLUMNS)
     assert recognition.curves_summary(df).splitlines()[2] == "| full | 8 | 2 | 0.2000 ± 0.1000 |"
+    assert "difference" not in recognition.curves_summary(df)  # one variant: nothing to compare
+
+
+def test_curves_summary_pairs_each_variant_with_full_by_agents_and_episode():
+    rows = []
+    for n in (8, 20):
+        for k in range(4):
+            for v, err in (("full", 0.1 + 0.01 * k), ("wo-map", 0.15 + 0.01 * k), ("wo-attention", 0.1 + 0.01 * k)):
+                rows.append(("merge", v, n, k, 20_000 + k, 0, err, 3))
+    rows.append(("merge", "wo-map", 8, 9, 20_009, 0, 0.9, 3))  # an episode full did not score: left out of the pairs
+    df = pd.DataFrame(rows, columns=recognition.CURVE_COLUMNS)
+    lines = recognition.curves_summary(df, resamples=200).splitlines()
+    assert "| wo-map - full | 8 | +0.0500 [+0.0500, +0.0500] | 100.0 |" in lines
+    assert "| wo-attention - full | 8 | +0.0000 [+0.0000, +0.0000] | 0.0 |" in lines
 
 
 def test_recognition_runs_table_reads_manifest_and_log(tmp_path):

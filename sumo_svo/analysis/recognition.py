@@ -60,11 +60,35 @@ def episode_errors(df: pd.DataFrame) -> pd.DataFrame:
     return df.groupby(["variant", "n_agents", "episode"])["error"].mean().reset_index()
 
 
-def curves_summary(df: pd.DataFrame) -> str:
-    """Per variant and agent count: the mean over episodes of the per-episode error, with its spread."""
+def curves_summary(df: pd.DataFrame, resamples: int = 10_000) -> str:
+    """Per variant and agent count: the mean over episodes of the per-episode error, with its spread; then,
+    with two variants or more, each variant's difference from the reference (`full` when present, else the
+    first), paired by (agent count, episode): every variant scored the same episodes."""
+    per = episode_errors(df)
     rows = [[v, n, len(g), f"{g['error'].mean():.4f} ± {g['error'].std(ddof=0):.4f}"]
-            for (v, n), g in episode_errors(df).groupby(["variant", "n_agents"])]
-    return markdown_table(["variant", "agents", "episodes", "recognition error (mean over episodes)"], rows)
+            for (v, n), g in per.groupby(["variant", "n_agents"])]
+    text = markdown_table(["variant", "agents", "episodes", "recognition error (mean over episodes)"], rows)
+    variants = sorted(per["variant"].unique())
+    if len(variants) < 2:
+        return text
+    return text + "\n\n" + variant_differences(per, "full" if "full" in variants else variants[0], resamples)
+
+
+def variant_differences(per: pd.DataFrame, reference: str, resamples: int = 10_000) -> str:
+    """Each other variant's error minus the reference's over the episodes both scored (episode_errors rows,
+    paired by agent count and episode; every count pooled), with a 95 % paired bootstrap interval over those
+    episodes, and the share of episodes in which it errs more."""
+    from ..stats import paired_difference
+
+    wide = per.pivot_table(index=["n_agents", "episode"], columns="variant", values="error")
+    rows = []
+    for v in [c for c in wide.columns if c != reference]:
+        both = wide[[v, reference]].dropna()
+        mean, lo, hi = paired_difference(both[v].to_numpy(), both[reference].to_numpy(), resamples)
+        rows.append([f"{v} - {reference}", len(both), f"{mean:+.4f} [{lo:+.4f}, {hi:+.4f}]",
+                     f"{100 * float((both[v] > both[reference]).mean()):.1f}"])
+    return markdown_table(["difference", "episodes (every agent count)", "error difference, 95 % interval",
+                           "episodes where it errs more (%)"], rows)
 
 
 def plot_curves(df: pd.DataFrame, out: str | Path) -> None:
