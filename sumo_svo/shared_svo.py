@@ -48,7 +48,7 @@ def evaluate_shared_svo(cfg: EnvConfig, checkpoint: str, values: list[float], ep
         csv, agents = out / f"eval-{spec}.csv", out / f"agents-{spec}.csv"
         paths.append(csv)
         if reuse and reused(out, Path(reuse_from) if reuse_from else None, spec, checkpoint, episodes, seed, phi_cfg, sha,
-                            neighbour_svo=None):
+                            neighbour_svo=None, agents=False):  # the figure reads the episode CSVs alone
             continue
         env = SVOEnv(phi_cfg)
         try:

@@ -37,20 +37,21 @@ def slug(source: str) -> str:
 
 
 def already_evaluated(out: Path, spec: str, checkpoint: str, episodes: int, seed: int, cfg: EnvConfig, sha: str,
-          neighbour_svo: str | None = "", source_sha: str | None = None) -> bool:
+          neighbour_svo: str | None = "", source_sha: str | None = None, agents: bool = True) -> bool:
     """The CSVs of `spec` in `out` already hold this evaluation (same checkpoint, environment config,
-    seeds and count, and a complete agents CSV); `neighbour_svo` is the source they must name ("" = `spec`
+    seeds and count, and a complete agents CSV unless `agents` is False: Fig. 3's tables read the episode
+    CSV alone); `neighbour_svo` is the source they must name ("" = `spec`
     itself, None = whichever: the method's own); `source_sha`, for a source that runs a network file
     (recog:PATH), the SHA-256 the CSVs must record for it (a network retrained at the same path is not
     the evaluated one; CSVs written before the SHA was recorded are evaluated again)."""
     from .metrics import read_metadata, read_rows
 
     ep, ag = out / f"eval-{slug(spec)}.csv", out / f"agents-{slug(spec)}.csv"
-    if not (ep.exists() and ag.exists()):
+    if not (ep.exists() and (ag.exists() or not agents)):
         return False
     meta, rows = read_metadata(ep), read_rows(ep)
     same = meta.get("checkpoint_sha256") == sha if "checkpoint_sha256" in meta else meta.get("checkpoint") == str(checkpoint)
-    agents = read_rows(ag)
+    agent_episodes = {int(r["episode"]) for r in read_rows(ag)} if ag.exists() else None
     config = json.loads(json.dumps(cfg.to_dict()))  # as the metadata holds it (tuples become lists)
     saved = meta.get("config")
     if isinstance(saved, dict):  # written before fields added since (spawn): read with their meaning then
@@ -60,24 +61,29 @@ def already_evaluated(out: Path, spec: str, checkpoint: str, episodes: int, seed
         source_ok = source_ok and meta.get("neighbour_svo_sha256") == source_sha
     return (same and source_ok and saved == config
             and [int(r["seed"]) for r in rows] == list(range(seed, seed + episodes))
-            and {int(r["episode"]) for r in agents} == set(range(episodes)))
+            and (agent_episodes == set(range(episodes)) if agents else agent_episodes in (None, set(range(episodes)))))
 
 
 def reused(out: Path, reuse_from: Path | None, spec: str, checkpoint: str, episodes: int, seed: int, cfg: EnvConfig,
-           sha: str, neighbour_svo: str | None = "", source_sha: str | None = None) -> bool:
+           sha: str, neighbour_svo: str | None = "", source_sha: str | None = None, agents: bool = True) -> bool:
     """Whether this evaluation of `spec` need not run: its CSVs in `out` already hold it (already_evaluated),
     or those of the same names in `reuse_from` (committed evaluations, e.g. docs/results/stage1/<run>/voi) do,
-    and are then copied into `out` (each atomically; files of `out` that do not hold it are replaced). A CSV
-    is never taken without that check."""
-    if already_evaluated(out, spec, checkpoint, episodes, seed, cfg, sha, neighbour_svo, source_sha):
+    and are then copied into `out` (each atomically; files of `out` that do not hold it are replaced, and an
+    agents CSV of `out` with no kept counterpart is removed: it belonged to another evaluation). A CSV is
+    never taken without that check."""
+    if already_evaluated(out, spec, checkpoint, episodes, seed, cfg, sha, neighbour_svo, source_sha, agents):
         return True
     if reuse_from is None or not already_evaluated(Path(reuse_from), spec, checkpoint, episodes, seed, cfg, sha,
-                                                   neighbour_svo, source_sha):
+                                                   neighbour_svo, source_sha, agents):
         return False
     from .checkpoint import atomic_write_bytes
 
     for name in (f"eval-{slug(spec)}.csv", f"agents-{slug(spec)}.csv"):
-        atomic_write_bytes(Path(out) / name, (Path(reuse_from) / name).read_bytes())
+        kept = Path(reuse_from) / name
+        if kept.exists():
+            atomic_write_bytes(Path(out) / name, kept.read_bytes())
+        else:  # only an optional agents CSV can be missing here (agents=False)
+            (Path(out) / name).unlink(missing_ok=True)
     return True
 
 

@@ -314,3 +314,14 @@ def test_reuse_from_takes_a_kept_evaluation_only_after_the_same_check(tmp_path):
         assert (out / name).read_bytes() == (kept / name).read_bytes()
     (kept / "eval-true.csv").unlink()
     assert reused(out, kept, "true", str(ck), 2, 5, cfg, sha256(ck))  # now held in out itself
+
+    # Fig. 3's evaluations need no agents CSV (its tables read the episode CSVs): kept without one, taken only
+    # when the caller says so, and a stale agents CSV in out (another evaluation's) goes
+    (kept / "eval-true.csv").write_bytes((out / "eval-true.csv").read_bytes())
+    (kept / "agents-true.csv").unlink()
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    (fresh / "agents-true.csv").write_text("# {}\nepisode,agent\n0,b\n")
+    assert not reused(fresh, kept, "true", str(ck), 2, 5, cfg, sha256(ck))
+    assert reused(fresh, kept, "true", str(ck), 2, 5, cfg, sha256(ck), agents=False)
+    assert (fresh / "eval-true.csv").exists() and not (fresh / "agents-true.csv").exists()
