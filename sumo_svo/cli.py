@@ -375,9 +375,10 @@ def cmd_voi(args: argparse.Namespace) -> int:
     set_threads("voi", args.threads)
     scenario_meta = checkpoint_scenario(args, "voi")
     cfg = env_config(args)
+    reuse, reuse_from = reuse_args(args)
     report = run_voi(cfg, args.checkpoint, args.sources, args.episodes, args.seed, args.out, device=args.device,
                      from_csv=args.from_csv, window=args.window, resamples=args.resamples, progress=not args.quiet,
-                     reuse=args.reuse or bool(args.reuse_from), metadata=scenario_meta, reuse_from=args.reuse_from)
+                     reuse=reuse, metadata=scenario_meta, reuse_from=reuse_from)
     print(report)
     return 0
 
@@ -390,9 +391,9 @@ def cmd_shared_svo(args: argparse.Namespace) -> int:
     cfg = env_config(args)
     values = args.values or ([0.0, 0.5, 1.0] if args.quick else list(DEFAULT_VALUES))
     episodes = 10 if args.quick and args.episodes == 200 else args.episodes
+    reuse, reuse_from = reuse_args(args)
     paths = evaluate_shared_svo(cfg, args.checkpoint, values, episodes, args.seed, args.out, device=args.device,
-                                progress=not args.quiet, reuse=args.reuse or bool(args.reuse_from), metadata=scenario_meta,
-                                reuse_from=args.reuse_from)
+                                progress=not args.quiet, reuse=reuse, metadata=scenario_meta, reuse_from=reuse_from)
     from .analysis.shared_svo import shared_svo_table
 
     print(shared_svo_table([f"{Path(args.checkpoint).parent.name}={args.out}"], resamples=2000))
@@ -407,6 +408,7 @@ def cmd_recog_curves(args: argparse.Namespace) -> int:
     set_threads("recog-curves", args.threads)
     recog = parse_variants(args.recog)  # bad input fails before SUMO starts
     agents, episodes = curve_plan(args.agent_counts, args.episodes, args.quick)
+    reuse, reuse_from = reuse_args(args)
 
     scenario_meta = checkpoint_scenario(args, "recog-curves")  # --scenario and the trained spawn layout, as eval
     cfg = curves_env_config(args.checkpoint, args.scenario, args.set, max(agents))
@@ -416,8 +418,7 @@ def cmd_recog_curves(args: argparse.Namespace) -> int:
         episode_seed = args.seed if args.episode_seed is None else args.episode_seed
         RecognitionSource(next(iter(recog.values()))).check_held_out(episode_seed, 1, cfg.scenario)
     df = collect_curves(cfg, args.checkpoint, recog, agents, episodes, args.seed, args.csv, device=args.device,
-                        progress=not args.quiet, metadata=scenario_meta, reuse=args.reuse or bool(args.reuse_from),
-                        reuse_from=args.reuse_from)
+                        progress=not args.quiet, metadata=scenario_meta, reuse=reuse, reuse_from=reuse_from)
     from .analysis.recognition import curves_summary, plot_curves
 
     print(curves_summary(df))
@@ -432,7 +433,7 @@ def cmd_recog_curves(args: argparse.Namespace) -> int:
         seed = args.seed if args.episode_seed is None else args.episode_seed
         collect_episode_trace(cfg, args.checkpoint, variant, path, seed,
                               args.episode_csv, device=args.device, metadata=scenario_meta,
-                              reuse=args.reuse or bool(args.reuse_from), reuse_from=args.reuse_from)
+                              reuse=reuse, reuse_from=reuse_from)
         print(f"traced episode (seed {seed}, {variant}): {args.episode_csv}")
     return 0
 
@@ -611,6 +612,14 @@ def add_analysis_parsers(sub) -> None:
     p.add_argument("csv", help="a CSV written by `sumo-svo recog-curves --episode-csv`")
     p.add_argument("--out", required=True, help="image file (.png, .pdf, ...)")
     p.set_defaults(func=cmd_plot)
+
+
+def reuse_args(args: argparse.Namespace) -> tuple[bool, Path | None]:
+    """(reuse, reuse_from) of an evaluation command: --reuse-from implies --reuse, and must name a folder."""
+    kept = Path(args.reuse_from) if args.reuse_from else None
+    if kept is not None and not kept.is_dir():
+        raise ConfigError(f"--reuse-from {kept}: no such folder (the kept evaluations are under docs/results)")
+    return args.reuse or kept is not None, kept
 
 
 def add_reuse_from(p: argparse.ArgumentParser) -> None:

@@ -39,6 +39,8 @@ def test_shared_svo_evaluates_every_value_on_the_same_episodes(tmp_path):
     changed = [*args[:args.index("--episodes")], "--episodes", "1", *args[args.index("--agents"):args.index("--out")]]
     assert main([*changed, "--out", str(tmp_path / "third"), "--quiet", "--reuse-from", str(out)]) == 0
     assert len(read_rows(tmp_path / "third" / "eval-svo0.csv")) == 1  # another count: evaluated, not taken
+    assert main([*changed, "--out", str(tmp_path / "fourth"), "--reuse-from", str(tmp_path / "typo")]) == 2
+    assert not (tmp_path / "fourth").exists()  # a --reuse-from that names no folder is refused before anything runs
     text = shared_svo_table([f"a={out}", f"b={out}"], reference="a", resamples=200)
     assert "| 0 |" in text and "| 1 |" in text and "+0.0 [+0.0, +0.0]" in text  # a folder against itself
 
