@@ -264,7 +264,9 @@ def test_sweep_methods_that_leave_out_the_grids_reference_fall_back_to_the_last_
 
     f = tmp_path / "grid.toml"
     f.write_text('methods = ["copo", "copo-fixed"]\nscenarios = ["merge"]\nseeds = [0]\nreference = "copo"\n')
-    assert main(["sweep", "--grid", str(f), "--methods", "copo-fixed", "--runs", str(tmp_path / "runs"), "--dry-run"]) == 0
+    # no committed checkpoints (the repository's merge-copo-fixed-s0 would be used as is, not trained)
+    none = ["--checkpoints", str(tmp_path / "no-checkpoints")]
+    assert main(["sweep", "--grid", str(f), "--methods", "copo-fixed", "--runs", str(tmp_path / "runs"), "--dry-run", *none]) == 0
     out = capsys.readouterr()
     assert "reference 'copo' is not among --methods" in out.err and "merge-copo-fixed-s0 training" in out.out
     # an explicit --reference that is not run is still an error
