@@ -136,9 +136,13 @@ def test_committed_checkpoints_evaluate_to_their_committed_rows(run, results):
         rows = rollout(env, LearnedPolicy(net, cfg.method), cfg.method, 2, 0, progress=False)
     finally:
         env.close()
+    # The outcomes must match exactly. The mean speed is held to 0.05 points, not 1e-3: a fresh install of
+    # the same pinned ranges (2026-12-22: numpy 2.4.6, numba 0.68.1, torch 2.13.0) rounds differently
+    # enough that a 100-step closed loop's mean speed moved by 0.002 points (89.9071 against 89.9093).
     for got, want in zip(rows, expected):
-        for key in ("success", "crash", "arrived", "collision", "offroad", "speed", "steps"):
+        for key in ("success", "crash", "arrived", "collision", "offroad", "steps"):
             assert float(got[key]) == pytest.approx(float(want[key]), abs=1e-3), (run, got["episode"], key)
+        assert float(got["speed"]) == pytest.approx(float(want["speed"]), abs=0.05), (run, got["episode"], "speed")
 
 
 def test_a_section_only_another_learner_reads_defines_nothing_a_run_learns(tmp_path):
