@@ -56,7 +56,16 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
 
 
 def versions() -> dict[str, str]:
+    """The versions that can change a rollout's numbers (a fresh install of the same pinned ranges once moved a
+    committed evaluation by 0.002 points of speed: docs/RESULTS.md), recorded in every checkpoint and dataset."""
+    from importlib import metadata
+
     import numpy
+
+    try:
+        numba = metadata.version("numba")  # not imported here: it loads on the first simulated step
+    except metadata.PackageNotFoundError:
+        numba = "unknown"
 
     try:
         import libsumo
@@ -65,7 +74,7 @@ def versions() -> dict[str, str]:
     except Exception:  # noqa: BLE001 - the version is informative only
         sumo = "unknown"
     return {"sumo_svo": __version__, "torch": torch.__version__, "numpy": numpy.__version__, "sumo": str(sumo),
-            "python": sys.version.split()[0]}
+            "numba": numba, "python": sys.version.split()[0]}
 
 
 def save(path: Path, state: dict, meta: dict) -> Path:

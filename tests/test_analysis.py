@@ -278,7 +278,10 @@ def test_recognition_runs_table_reads_manifest_and_log(tmp_path):
         "baselines": {"chance_0.5": 0.2441, "best_constant": 0.492, "best_constant_mae": 0.24408}}))
     write_csv(run / "train.csv", pd.DataFrame({"updates": [4000, 8000], "samples_per_s": [3000.0, 3124.4]}))
     assert recognition.runs_table([str(run)]).splitlines()[2] == \
-        "| merge | full | 8,000 | 34 | 0.2084 | 0.2441 | 0.492 (0.2441) | 3124 |"
+        "| merge | full | 8,000 | 34 | 0.2084 | 0.2441 | 0.492 (0.2441) | 3124 | - |"
+    manifest = json.loads((run / "best.json").read_text())
+    (run / "best.json").write_text(json.dumps({**manifest, "dataset": {"fingerprint": "ab" * 32}}))
+    assert recognition.runs_table([str(run)]).splitlines()[2].endswith("| 3124 | abababababab |")
 
 
 def test_plots_are_drawn_from_csvs(tmp_path):

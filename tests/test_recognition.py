@@ -9,7 +9,8 @@ import torch
 from sumo_svo.config import ConfigError, EnvConfig, RecognitionModelConfig, RecognitionTrainConfig
 from sumo_svo.features import AGENT, BACKGROUND, EGO
 from sumo_svo.nn.recognition import RecognitionNetwork, target_mask
-from sumo_svo.recognition.dataset import FIELDS, DatasetError, load_dataset, read_shard, write_manifest, write_shard
+from sumo_svo.recognition.dataset import (FIELDS, DatasetError, fingerprint, load_dataset, read_manifest, read_shard,
+                                          write_manifest, write_shard)
 from tests.conftest import ROOT
 
 CKPT = ROOT / "checkpoints" / "bottleneck-truesvo-sparse-s0" / "best.pt"
@@ -117,6 +118,10 @@ def test_training_on_a_learnable_synthetic_dataset_beats_the_constant_predictor(
     net, manifest = load_recognition(tmp_path / "run" / "best.pt", static_table=static)
     assert manifest["model"]["variant"] == "full" and manifest["baselines"]["chance_0.5"] == pytest.approx(0.25, abs=0.03)
     assert manifest["vehicle"]["control"] == "pid"  # how the collected agents moved, checked where it is used
+    data_manifest = read_manifest(tmp_path / "data")
+    assert manifest["dataset"]["fingerprint"] == fingerprint(data_manifest)  # which samples it learned
+    changed = {**data_manifest, "shards": [{**data_manifest["shards"][0], "sha256": "f" * 64}, *data_manifest["shards"][1:]]}
+    assert fingerprint(changed) != manifest["dataset"]["fingerprint"]
     from sumo_svo.checkpoint import IncompatibleCheckpointError
 
     with pytest.raises(IncompatibleCheckpointError, match="is a 'full' recognition network, not 'wo-map'"):
@@ -203,6 +208,7 @@ def test_collection_is_identical_for_one_and_two_workers(tmp_path):
     a, ma = load_dataset(tmp_path / "w1")
     b, mb = load_dataset(tmp_path / "w2")
     assert ma["samples"] == mb["samples"] == 700 and [s["sha256"] for s in ma["shards"]] == [s["sha256"] for s in mb["shards"]]
+    assert fingerprint(ma) == fingerprint(mb) and ma["versions"]["numba"] not in ("", None)  # what collected it
     assert all(np.array_equal(a[k], b[k]) for k in FIELDS)
     assert a["target_mask"].any() and set(np.unique(a["episode"])) == set(range(len(ma["shards"])))
     m = a["target_mask"]

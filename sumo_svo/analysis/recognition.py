@@ -30,7 +30,9 @@ CHANCE_ERROR = 0.25
 
 def runs_table(folders: list[str]) -> str:
     """One row per recognition run folder (best.json + train.csv): updates, validation episodes, the best
-    validation MAE against the chance and best-constant baselines, and the last training throughput."""
+    validation MAE against the chance and best-constant baselines, the last training throughput, and which
+    data it learned (the dataset's fingerprint, 12 hex digits; "-" for networks saved before it was recorded):
+    two validation MAEs compare like with like only where the fingerprints agree."""
     rows = []
     for folder in folders:
         folder = Path(folder)
@@ -41,9 +43,10 @@ def runs_table(folders: list[str]) -> str:
         b = m["baselines"]
         rows.append([m["scenario"], m["model"]["variant"], f"{int(log['updates'].max()):,}", m["val_episodes"],
                      f"{m['best_val_mae']:.4f}", f"{b['chance_0.5']:.4f}",
-                     f"{b['best_constant']:.3f} ({b['best_constant_mae']:.4f})", f"{log['samples_per_s'].iloc[-1]:.0f}"])
+                     f"{b['best_constant']:.3f} ({b['best_constant_mae']:.4f})", f"{log['samples_per_s'].iloc[-1]:.0f}",
+                     (m.get("dataset", {}).get("fingerprint") or "-")[:12]])
     head = ["scenario", "variant", "updates", "validation episodes", "best validation MAE", "chance (0.5)",
-            "best constant (MAE)", "training samples/s"]
+            "best constant (MAE)", "training samples/s", "data"]
     return markdown_table(head, rows)
 
 

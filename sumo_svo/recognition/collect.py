@@ -141,7 +141,7 @@ def collect(checkpoint: str | Path, scenario: str, samples: int, out: str | Path
             progress: bool = True, ray_address: str | None = None) -> dict:
     """Collect `samples` samples into `out`; returns the manifest. More than one worker, or a
     `ray_address`, runs the chunks on the shared pool (sumo_svo.pool: local processes or Ray)."""
-    from ..checkpoint import read_manifest as read_ckpt_manifest
+    from ..checkpoint import read_manifest as read_ckpt_manifest, versions
     from ..config import TrainConfig, apply_overrides
 
     if samples < 1:
@@ -261,7 +261,8 @@ def collect(checkpoint: str | Path, scenario: str, samples: int, out: str | Path
     bps = bytes_per_sample(first)
     manifest = {**settings, "complete": True, "samples": samples, "shards": done, "bytes_per_sample": bps,
                 "episodes": int(sum(d["episodes"][1] - d["episodes"][0] for d in done)),
-                "targets": None, "collect_seconds": round(elapsed, 1), "workers": workers, "resumed_chunks": resumed}
+                "targets": None, "collect_seconds": round(elapsed, 1), "workers": workers, "resumed_chunks": resumed,
+                "versions": versions()}
     manifest["targets"] = int(sum(read_shard(out / d["file"])["target_mask"].sum() for d in done))
     write_manifest(out, manifest)
     rate = (samples - sum(d["samples"] for d in done[:resumed])) / max(elapsed, 1e-9)

@@ -7,7 +7,8 @@ in view), the episode, its seed and the step. `FIELDS` lists the arrays and thei
 
 Layout of a dataset folder:
     manifest.json          format version, scenario, decision checkpoint (path, SHA-256), collection settings,
-                           seeds, counts, one entry per shard (file, samples, episodes, SHA-256)
+                           seeds, counts, one entry per shard (file, samples, episodes, SHA-256), the
+                           versions that collected it (`checkpoint.versions`)
     shard-00000.npz ...    one shard per chunk of episodes (uncompressed npz)
 """
 from __future__ import annotations
@@ -91,6 +92,15 @@ def read_shard(path: Path, sha256: str | None = None) -> dict[str, np.ndarray]:
     except (zipfile.BadZipFile, ValueError, KeyError, OSError, EOFError) as exc:
         raise DatasetError(f"dataset shard {path} is unreadable ({type(exc).__name__}: {exc}): delete it and rerun "
                            "`sumo-svo collect`") from None
+
+
+def fingerprint(manifest: dict) -> str:
+    """One SHA-256 over a dataset's shards (their own SHA-256s in order): two datasets hold the same samples
+    exactly when their fingerprints agree, whatever folder they sit in. A recognition network records the
+    fingerprint of the data it learned (`dataset.fingerprint` in its manifest)."""
+    import hashlib
+
+    return hashlib.sha256("".join(s["sha256"] for s in manifest["shards"]).encode()).hexdigest()
 
 
 def write_manifest(folder: Path, manifest: dict) -> None:

@@ -29,7 +29,7 @@ from ..metrics import CsvLog, run_metadata, truncate_rows
 from ..nn.recognition import RecognitionNetwork
 from ..runs import StopFlag
 from ..tensors import observation_tensors
-from .dataset import load_dataset
+from .dataset import fingerprint, load_dataset
 
 TRAIN_COLUMNS = ["validation", "updates", "samples", "train_mse", "val_mae", "val_mse", "best_val_mae", "wall_s", "samples_per_s"]
 from .load import RECOG_KIND, load_recognition  # noqa: F401 (re-exported)
@@ -125,7 +125,8 @@ class RecognitionTrainer:
         return {"kind": RECOG_KIND, "model": self.cfg.model.__dict__, "config": self.cfg.to_dict(),
                 "scenario": self.dataset["scenario"], "decision": self.dataset["decision"],
                 "dataset": {"samples": self.dataset["samples"], "seed": self.dataset["seed"],
-                            "episodes": self.dataset["episodes"], "actions": self.dataset["actions"]},
+                            "episodes": self.dataset["episodes"], "actions": self.dataset["actions"],
+                            "fingerprint": fingerprint(self.dataset), "versions": self.dataset.get("versions")},
                 "observation": self.observation, "vehicle": self.vehicle, "updates": self.updates, "best_val_mae": self.best,
                 "baselines": self.baselines, "val_episodes": int(len(np.unique(self.data["episode"][self.val])))}
 
