@@ -40,6 +40,10 @@ RECOG_KEPT ?= checkpoints/$(notdir $(RECOG_OUT))
 RECOG_SERVING = $(eval RECOG_SERVING := $(if $(RECOG_KEPT),$(if $(wildcard $(VENV)/bin/sumo-svo),$(shell $(VENV)/bin/sumo-svo kept-networks --prefix $(RECOG_KEPT) --decision $(DECISION) $(VARIANTS)))))$(RECOG_SERVING)
 RECOG_TODO = $(strip $(filter-out $(RECOG_SERVING),$(VARIANTS)))
 RECOG_FULL = $(if $(filter full,$(RECOG_SERVING)),$(RECOG_KEPT)-full/best.pt,$(RECOG_OUT)-full/best.pt)
+# Table I's committed evaluations of DECISION (true, constant:0.5, noise, none): Recog's evaluation reuses each one
+# that holds exactly its episodes and checkpoint (checked by SHA-256, never taken unchecked), so only the
+# recognition sources run.
+RECOG_REUSE ?= docs/results/stage1/$(SCENARIO)-truesvo-s$(SEED)/voi
 
 .PHONY: reproduce calibrate help install test test-fast test-all networks check-networks rollout render bench train-bottleneck train-merge eval voi check-checkpoint seeds sweep-quick recog recog-bottleneck recog-merge clean
 
@@ -132,7 +136,8 @@ recog: $(STAMP)  ## stage 2 on SCENARIO from DECISION (TrueSVO seed SEED): colle
 	$(if $(RECOG_TODO),for v in $(RECOG_TODO); do \
 	  $(VENV)/bin/sumo-svo train-recog --data $(RECOG_DATA) --variant $$v --updates $(RECOG_UPDATES) --out $(RECOG_OUT)-$$v --resume || exit 1; done)
 	$(if $(filter full,$(VARIANTS)),$(VENV)/bin/sumo-svo voi --checkpoint $(DECISION) --scenario $(SCENARIO) --episodes $(EPISODES) --agents 20 --seed $(EVAL_SEED) \
-	  --sources true recog:$(RECOG_FULL) recog-mean:$(RECOG_FULL) constant:0.5 noise none --reuse --out $(RECOG_OUT)-voi,\
+	  --sources true recog:$(RECOG_FULL) recog-mean:$(RECOG_FULL) constant:0.5 noise none --reuse --out $(RECOG_OUT)-voi \
+	  $(if $(wildcard $(RECOG_REUSE)),--reuse-from $(RECOG_REUSE)),\
 	  @echo "make recog: no full network in VARIANTS=$(VARIANTS), so no Recog evaluation")
 
 recog-bottleneck:  ## `make recog` on the bottleneck (SEED=1 VARIANTS=full: seed 1's network for Table I; DECISION=... another checkpoint)

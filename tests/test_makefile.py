@@ -56,6 +56,11 @@ def test_make_recog_trains_only_the_variants_not_kept_and_evaluates_the_kept_ful
     # Every variant kept: no collection, no training, straight to the evaluation.
     out = dry_run(f"RECOG_KEPT={kept}", "VARIANTS=full")
     assert "sumo-svo collect" not in out and "train-recog" not in out and f"recog:{kept}-full/best.pt" in out
+    assert "--reuse-from" not in out  # no committed Table I evaluations of this seed (docs/results/stage1/merge-truesvo-s3)
+    committed = tmp_path / "stage1-voi"
+    committed.mkdir()
+    out = dry_run(f"RECOG_KEPT={kept}", "VARIANTS=full", f"RECOG_REUSE={committed}")
+    assert f"--reuse --out runs/recog-merge-s3-voi --reuse-from {committed}" in out  # the controls are reused, checked
 
     # Kept, but trained on another policy's data: trained again, and Recog uses the new one.
     other = tmp_path / "other.pt"
