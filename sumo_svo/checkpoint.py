@@ -56,8 +56,9 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
 
 
 def versions() -> dict[str, str]:
-    """The versions that can change a rollout's numbers (a fresh install of the same pinned ranges once moved a
-    committed evaluation by 0.002 points of speed: docs/RESULTS.md), recorded in every checkpoint and dataset."""
+    """What can change a rollout's numbers, recorded in every checkpoint and dataset: the package versions and
+    the CPU path (a committed evaluation once moved by 0.002 points of speed on another machine with the same
+    versions: docs/RESULTS.md, "Same seed, another machine")."""
     from importlib import metadata
 
     import numpy
@@ -74,7 +75,21 @@ def versions() -> dict[str, str]:
     except Exception:  # noqa: BLE001 - the version is informative only
         sumo = "unknown"
     return {"sumo_svo": __version__, "torch": torch.__version__, "numpy": numpy.__version__, "sumo": str(sumo),
-            "numba": numba, "python": sys.version.split()[0]}
+            "numba": numba, "python": sys.version.split()[0],
+            # the instruction set torch's CPU kernels dispatch to (AVX512, AVX2, DEFAULT; ATEN_CPU_CAPABILITY
+            # sets it) and the CPU: they change float rounding, so a closed loop, between machines of one
+            # install (docs/RESULTS.md, "Same seed, another machine")
+            "torch_cpu": torch.backends.cpu.get_cpu_capability(), "cpu": _cpu_model()}
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as fh:
+            return next((line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")), "unknown")
+    except OSError:
+        import platform
+
+        return platform.processor() or "unknown"
 
 
 def save(path: Path, state: dict, meta: dict) -> Path:

@@ -18,7 +18,7 @@ def test_round_trip_and_manifest(tmp_path):
     state, manifest = ckpt.load(path, expect={"observation": {"history": 10}})
     assert torch.equal(state["w"], torch.arange(1000, dtype=torch.float32)) and state["nested"]["a"] == [1, 2.5, "x"]
     assert manifest["step"] == 7 and manifest["format_version"] == ckpt.FORMAT_VERSION
-    assert set(manifest["versions"]) >= {"torch", "numpy", "numba", "sumo_svo"}
+    assert set(manifest["versions"]) >= {"torch", "numpy", "numba", "sumo_svo", "torch_cpu", "cpu"}
     assert not list(tmp_path.glob("*.tmp"))
 
 

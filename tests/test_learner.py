@@ -136,9 +136,10 @@ def test_committed_checkpoints_evaluate_to_their_committed_rows(run, results):
         rows = rollout(env, LearnedPolicy(net, cfg.method), cfg.method, 2, 0, progress=False)
     finally:
         env.close()
-    # The outcomes must match exactly. The mean speed is held to 0.05 points, not 1e-3: a fresh install of
-    # the same pinned ranges (2026-12-22: numpy 2.4.6, numba 0.68.1, torch 2.13.0) rounds differently
-    # enough that a 100-step closed loop's mean speed moved by 0.002 points (89.9071 against 89.9093).
+    # The outcomes must match exactly. The mean speed is held to 0.05 points, not 1e-3: on another machine
+    # with the same versions (2026-12-22, an AMD EPYC where torch dispatches to AVX2) a 100-step closed loop's
+    # mean speed moved by 0.002 points (89.9071 against 89.9093); with ATEN_CPU_CAPABILITY=default the same
+    # machine gives the committed 89.9093 (docs/RESULTS.md, "Same seed, another machine").
     for got, want in zip(rows, expected):
         for key in ("success", "crash", "arrived", "collision", "offroad", "steps"):
             assert float(got[key]) == pytest.approx(float(want[key]), abs=1e-3), (run, got["episode"], key)
