@@ -197,10 +197,13 @@ def test_the_table_command_regenerates_the_committed_merge_seeds_tables(capsys):
     assert printed.count("| **") == 4  # two methods, then true against noise for truesvo (macad has no true/noise runs)
 
 
-def test_the_committed_figs45_table_comes_from_the_committed_curves_csv(capsys):
+@pytest.mark.parametrize("scenario", ["bottleneck", "merge"])
+def test_the_committed_figs45_table_comes_from_the_committed_curves_csv(scenario, capsys):
     figs45 = ROOT / "docs" / "results" / "figs45"
-    assert cli_main(["table", "recog-curves", str(figs45 / "recog-curves-bottleneck.csv.gz")]) == 0
-    assert capsys.readouterr().out.rstrip("\n") == (figs45 / "figs45-bottleneck.md").read_text().rstrip("\n")
+    assert cli_main(["table", "recog-curves", str(figs45 / f"recog-curves-{scenario}.csv.gz")]) == 0
+    printed = capsys.readouterr().out.rstrip("\n")
+    assert printed == (figs45 / f"figs45-{scenario}.md").read_text().rstrip("\n")
+    assert printed == (ROOT / "docs" / "results" / "reproduce" / f"figs45-{scenario}.md").read_text().rstrip("\n")
 
 
 def test_the_by_step_table_of_the_committed_merge_checkpoints_is_the_committed_one(capsys):
