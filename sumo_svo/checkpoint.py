@@ -20,6 +20,7 @@ from pathlib import Path
 import torch
 
 from .version import __version__
+from .metrics import cpu_model
 from .errors import CheckpointCorruptError, CheckpointError, IncompatibleCheckpointError, WriteFailedError  # noqa: F401 (re-exported)
 
 FORMAT_VERSION = 1
@@ -79,17 +80,7 @@ def versions() -> dict[str, str]:
             # the instruction set torch's CPU kernels dispatch to (AVX512, AVX2, DEFAULT; ATEN_CPU_CAPABILITY
             # sets it) and the CPU: they change float rounding, so a closed loop, between machines of one
             # install (docs/RESULTS.md, "Same seed, another machine")
-            "torch_cpu": torch.backends.cpu.get_cpu_capability(), "cpu": _cpu_model()}
-
-
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as fh:
-            return next((line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")), "unknown")
-    except OSError:
-        import platform
-
-        return platform.processor() or "unknown"
+            "torch_cpu": torch.backends.cpu.get_cpu_capability(), "cpu": cpu_model()}
 
 
 def save(path: Path, state: dict, meta: dict) -> Path:

@@ -84,9 +84,25 @@ def git_commit() -> str:
         return "unknown"
 
 
+def cpu_model() -> str:
+    """The CPU's model name (/proc/cpuinfo): one install rounds differently on another CPU (docs/RESULTS.md,
+    "Same seed, another machine"), so outputs, checkpoints and datasets record it."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            return next((line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")), "unknown")
+    except OSError:
+        import platform
+
+        return platform.processor() or "unknown"
+
+
 def run_metadata(**extra) -> dict:
-    """What every output file records about the run that wrote it."""
-    return {"sumo_svo": __version__, "commit": git_commit(), "python": sys.version.split()[0], **extra}
+    """What every output file records about the run that wrote it: the package, commit and Python, the CPU,
+    and ATEN_CPU_CAPABILITY where it is set (torch's kernels; docs/RESULTS.md, "Same seed, another machine")."""
+    meta = {"sumo_svo": __version__, "commit": git_commit(), "python": sys.version.split()[0], "cpu": cpu_model()}
+    if os.environ.get("ATEN_CPU_CAPABILITY"):
+        meta["aten_cpu_capability"] = os.environ["ATEN_CPU_CAPABILITY"]
+    return {**meta, **extra}
 
 
 def drop_partial_line(path: str | os.PathLike) -> bool:

@@ -146,6 +146,26 @@ def test_committed_checkpoints_evaluate_to_their_committed_rows(run, results):
         assert float(got["speed"]) == pytest.approx(float(want["speed"]), abs=0.05), (run, got["episode"], "speed")
 
 
+def test_cpu_drift_replays_a_committed_episode_under_each_setting(capsys):
+    """scripts/cpu_drift.py (docs/RESULTS.md, "Same seed, another machine"): each setting replays in its own
+    process with its variables set (torch reports the dispatch it was given) and the outcomes are the committed
+    ones under both; a malformed setting is refused with the form to use."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("cpu_drift", ROOT / "scripts" / "cpu_drift.py")
+    drift = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(drift)
+    assert drift.parse_setting("native") == {}
+    assert drift.parse_setting("A=1,GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA") == {
+        "A": "1", "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA"}
+    with pytest.raises(SystemExit, match="VAR=VALUE"):
+        drift.parse_setting("ATEN_CPU_CAPABILITY")
+    assert drift.main(["--episodes", "1", "--envs", "native", "ATEN_CPU_CAPABILITY=default"]) == 0
+    table = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ")][1:]
+    assert len(table) == 2 and table[1].split(" | ")[1] == "DEFAULT", table
+    assert all(row.split(" | ")[2] == "1/1" for row in table), table  # outcomes exactly as committed
+
+
 def test_a_section_only_another_learner_reads_defines_nothing_a_run_learns(tmp_path):
     """copo.* is read by CoPO's learner alone: changing it leaves a TrueSVO run's hash (resume check) and the
     sweep's recipe comparison alone, and changes CoPO's. The list agrees with the registry's learners."""
