@@ -42,8 +42,9 @@ def already_evaluated(out: Path, spec: str, checkpoint: str, episodes: int, seed
     seeds and count, and a complete agents CSV unless `agents` is False: Fig. 3's tables read the episode
     CSV alone); `neighbour_svo` is the source they must name ("" = `spec`
     itself, None = whichever: the method's own); `source_sha`, for a source that runs a network file
-    (recog:PATH), the SHA-256 the CSVs must record for it (a network retrained at the same path is not
-    the evaluated one; CSVs written before the SHA was recorded are evaluated again)."""
+    (recog:PATH), the SHA-256 the CSVs must record for it: such a source is matched by its kind and that
+    SHA-256, not its path (a network retrained at the same path is not the evaluated one, a copy kept
+    elsewhere is; CSVs written before the SHA was recorded are evaluated again)."""
     from .metrics import read_metadata, read_rows
 
     ep, ag = out / f"eval-{slug(spec)}.csv", out / f"agents-{slug(spec)}.csv"
@@ -56,9 +57,14 @@ def already_evaluated(out: Path, spec: str, checkpoint: str, episodes: int, seed
     saved = meta.get("config")
     if isinstance(saved, dict):  # written before fields added since (spawn): read with their meaning then
         saved = json.loads(json.dumps(EnvConfig.from_saved(saved).validate().to_dict()))
-    source_ok = neighbour_svo is None or meta.get("neighbour_svo") == (neighbour_svo or spec)  # None: any source
-    if source_sha is not None:
-        source_ok = source_ok and meta.get("neighbour_svo_sha256") == source_sha
+    named = neighbour_svo or spec
+    if source_sha is None:
+        source_ok = neighbour_svo is None or meta.get("neighbour_svo") == named  # None: any source
+    else:  # a network source is its kind (recog, recog-mean) and its file, wherever that lies: an evaluation
+        # made before `sumo-svo keep` moved the network from runs/ to checkpoints/ holds for the kept copy
+        kind = str(meta.get("neighbour_svo") or "").partition(":")[0]
+        source_ok = ((neighbour_svo is None or kind == named.partition(":")[0])
+                     and meta.get("neighbour_svo_sha256") == source_sha)
     return (same and source_ok and saved == config
             and [int(r["seed"]) for r in rows] == list(range(seed, seed + episodes))
             and (agent_episodes == set(range(episodes)) if agents else agent_episodes in (None, set(range(episodes)))))

@@ -281,6 +281,10 @@ def test_a_recognition_evaluation_is_reused_only_for_the_same_network_file(tmp_p
     assert written(neighbour_svo_sha256=src.fingerprint)
     assert not written(neighbour_svo_sha256="0" * 64)  # another network at that path
     assert not written()  # written before the SHA was recorded: cannot tell, so evaluated again
+    # The same file evaluated at another path (runs/ before `sumo-svo keep` copied it to checkpoints/) holds;
+    # the same file under the other kind (recog-mean accumulates over the episode) does not.
+    assert written(neighbour_svo_sha256=src.fingerprint, neighbour_svo="recog:runs/elsewhere/best.pt")
+    assert not written(neighbour_svo_sha256=src.fingerprint, neighbour_svo=f"recog-mean:{net}")
     with open(net, "ab") as fh:  # the file changes after the source was made (a training writing it)
         fh.write(b"\0")
     with pytest.raises(ConfigError, match="changed since this evaluation began"):
