@@ -96,6 +96,7 @@ def synthetic_dataset(folder, episodes: int = 240, per_episode: int = 4, seed: i
 
 @pytest.mark.sumo  # loads the bottleneck's network for the static table
 def test_training_on_a_learnable_synthetic_dataset_beats_the_constant_predictor(tmp_path):
+    from sumo_svo.checkpoint import IncompatibleCheckpointError
     from sumo_svo.recognition.train import RecognitionTrainer, load_recognition
 
     synthetic_dataset(tmp_path / "data")
@@ -110,6 +111,11 @@ def test_training_on_a_learnable_synthetic_dataset_beats_the_constant_predictor(
     cfg.updates = 750
     again = RecognitionTrainer(cfg, tmp_path / "data", tmp_path / "run", resume=True, progress=False).run()
     assert again["updates"] == 750
+    # Resuming on other samples (the data collected again) is refused, naming both fingerprints.
+    synthetic_dataset(tmp_path / "other", seed=1)
+    cfg.updates = 1000
+    with pytest.raises(IncompatibleCheckpointError, match="trained on other samples than .*other holds"):
+        RecognitionTrainer(cfg, tmp_path / "other", tmp_path / "run", resume=True, progress=False)
     from sumo_svo.features import FeatureBuilder
     from sumo_svo.scenario import load_scenario
 
@@ -122,8 +128,6 @@ def test_training_on_a_learnable_synthetic_dataset_beats_the_constant_predictor(
     assert manifest["dataset"]["fingerprint"] == fingerprint(data_manifest)  # which samples it learned
     changed = {**data_manifest, "shards": [{**data_manifest["shards"][0], "sha256": "f" * 64}, *data_manifest["shards"][1:]]}
     assert fingerprint(changed) != manifest["dataset"]["fingerprint"]
-    from sumo_svo.checkpoint import IncompatibleCheckpointError
-
     with pytest.raises(IncompatibleCheckpointError, match="is a 'full' recognition network, not 'wo-map'"):
         load_recognition(tmp_path / "run" / "best.pt", static_table=static, variant="wo-map")
 

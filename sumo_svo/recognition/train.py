@@ -114,7 +114,7 @@ class RecognitionTrainer:
         meta = run_metadata(config=cfg.to_dict(), dataset=str(data_dir), scenario=self.dataset["scenario"],
                             decision=self.dataset["decision"], baselines=self.baselines)
         if resume and previous.exists():
-            self._resume(previous)
+            self._resume(previous, data_dir)
             truncate_rows(self.out / "train.csv", lambda r: int(r["updates"]) <= self.updates)
         elif (self.out / "train.csv").exists() and not resume:
             raise ConfigError(f"{self.out} already holds a recognition run: pass --resume to continue it or use another --out")
@@ -140,7 +140,7 @@ class RecognitionTrainer:
         path = ckpt.save(self.out / name, state, self._manifest())
         ckpt.load(path)  # verify
 
-    def _resume(self, path: Path) -> None:
+    def _resume(self, path: Path, data_dir: Path) -> None:
         state, manifest = ckpt.load(path)
         if manifest.get("kind") != RECOG_KIND or manifest["model"] != self.cfg.model.__dict__:
             raise ckpt.IncompatibleCheckpointError(f"{path}: saved with another recognition model ({manifest.get('model')}); "
@@ -148,6 +148,13 @@ class RecognitionTrainer:
         if manifest["decision"]["sha256"] != self.dataset["decision"]["sha256"] or manifest["scenario"] != self.dataset["scenario"]:
             raise ckpt.IncompatibleCheckpointError(f"{path}: trained on another dataset (scenario or decision checkpoint); "
                                                    "use another --out")
+        learned, here = (manifest.get("dataset") or {}).get("fingerprint"), fingerprint(self.dataset)
+        if learned and learned != here:  # the same policy's episodes, other samples: collected again (another
+            # SAMPLES, or another CPU: docs/RESULTS.md, "Same seed, another machine"); a resumed run would go on
+            # learning other data than its first updates saw, and its network would record only the second
+            raise ckpt.IncompatibleCheckpointError(
+                f"{path}: trained on other samples than {data_dir} holds (dataset fingerprint {learned[:12]}, "
+                f"the data's {here[:12]}): resume on the dataset it learned, or train anew with another --out")
         self.net.load_state_dict(state["model"])
         self.opt.load_state_dict(state["opt"])
         self.updates, self.validations = int(state["updates"]), int(state["validations"])
