@@ -28,7 +28,9 @@ TORCH_REQ := $(shell grep -o '"torch[^"]*"' pyproject.toml | tr -d '"')
 DECISION ?= checkpoints/$(SCENARIO)-truesvo-s$(SEED)/best.pt
 SAMPLES ?= 800000
 WORKERS ?= 2
-RECOG_UPDATES ?= 150000
+# The budget: the authors' 150,000 on seed 0 (the figures' seed, every variant), 50,000 on the others (the full
+# network of Table I's Recog rows; what their committed networks had: docs/RESULTS.md, "Recog of every training seed")
+RECOG_UPDATES ?= $(if $(filter 0,$(SEED)),150000,50000)
 VARIANTS ?= full wo-map wo-attention
 RECOG_DATA ?= data/$(SCENARIO)-s$(SEED)
 RECOG_OUT ?= runs/recog-$(SCENARIO)-s$(SEED)

@@ -72,3 +72,6 @@ def test_make_recog_trains_only_the_variants_not_kept_and_evaluates_the_kept_ful
     out = dry_run("RECOG_KEPT=")
     assert "sumo-svo collect" in out and "for v in full wo-map wo-attention; do" in out
     assert "recog:runs/recog-merge-s3-full/best.pt" in out
+    # The budget: 50,000 updates on a seed other than the figures' seed 0, the authors' 150,000 on it.
+    assert "--updates 50000 " in out and "--updates 50000 " in dry_run("RECOG_KEPT=", "SEED=2")
+    assert "--updates 150000 " in dry_run("RECOG_KEPT=", "SEED=0")

@@ -33,6 +33,7 @@ def test_the_committed_suite_names_the_papers_experiments():
     assert quick.table1.seeds == [0] and quick.table1.steps == 300 and quick.fig3_values == [0.0, 0.5, 1.0]
     # every seed's TrueSVO has its own full network (Table I's Recog row); the ablations serve the figures' seed
     assert suite.stage2_seeds("full") == [0, 1, 2] and suite.stage2_seeds("wo-map") == suite.stage2_seeds("wo-attention") == [0]
+    assert [suite.stage2_budget(s) for s in (0, 1, 2)] == [150000, 50000, 50000]  # the committed networks' budgets
     import io
 
     from sumo_svo.experiments.reproduce import print_plan
@@ -224,7 +225,7 @@ def test_stage_two_waits_for_a_finished_decision_run_and_refuses_another_policys
     monkeypatch.chdir(tmp_path)
     grid = Grid(methods=["truesvo"], scenarios=["bottleneck"], seeds=[0, 1], sources={"truesvo": ["recog:n/s{seed}-full.pt"]})
     suite = Suite(grid, fig3_methods=[], figs45_variants={"full": "n/s{seed}-full.pt", "wo-map": "n/wo-map.pt"},
-                  stage2_samples=100).validate()
+                  stage2_samples=100, stage2_updates=9, stage2_other_seeds_updates=5).validate()
     runs = Path("runs")
     decisions = [runs / f"bottleneck-truesvo-s{seed}" for seed in (0, 1)]
     for d in decisions:
@@ -244,6 +245,8 @@ def test_stage_two_waits_for_a_finished_decision_run_and_refuses_another_policys
     assert [t.name for t in follow_ups["stage2 bottleneck s0 dataset"]] == ["stage2 bottleneck s0 full",
                                                                            "stage2 bottleneck s0 wo-map"]
     assert [t.name for t in follow_ups["stage2 bottleneck s1 dataset"]] == ["stage2 bottleneck s1 full"]
+    budget = {t.name: t.args[1][t.args[1].index("--updates") + 1] for ts in follow_ups.values() for t in ts}
+    assert budget == {"stage2 bottleneck s0 full": "9", "stage2 bottleneck s0 wo-map": "9", "stage2 bottleneck s1 full": "5"}
     assert "runs/recog-bottleneck-s1-data" in tasks[1].args[1] and "checkpoints" not in " ".join(tasks[1].args[1])
     # A finished dataset is not collected again, and a finished network not trained again.
     from sumo_svo.checkpoint import sha256

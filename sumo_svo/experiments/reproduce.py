@@ -9,7 +9,8 @@ The suite is a TOML file (grids/reproduce.toml):
     [fig3]          methods, the training seed whose best.pt is drawn, episodes per shared SVO, values
     [figs45]        the decision method and seed, the recognition variants {label = path with {scenario} and
                     {seed}, the decision run's training seed}, agent counts, episodes
-    [stage2]        with `train`: samples, updates, set (train-recog overrides) of the retrained networks
+    [stage2]        with `train`: samples, updates (other_seeds_updates: on the seeds but [figs45]'s), set
+                    (train-recog overrides) of the retrained networks
     [paper]         the paper's Table I, quoted: <scenario>.<label> = [success, crash, speed]
 
 Phases, each through the pool (local processes or Ray), each resumable (evaluations are reused when their
@@ -72,6 +73,11 @@ class Suite:
     stage2_updates: int = 150_000
     """With `train`: the budget of each recognition variant (the authors' about 150,000; early stop on the
     validation error)."""
+    stage2_other_seeds_updates: int | None = None
+    """With `train`: the budget of the networks trained on the seeds other than the [figs45] seed (the full
+    network of Table I's Recog rows alone); None: `stage2_updates`. grids/reproduce.toml gives 50,000, the
+    budget of the committed networks of TrueSVO seeds 1 and 2 (docs/RESULTS.md, "Recog of every training
+    seed, each on its own network")."""
     stage2_set: list[str] = field(default_factory=list)
     """With `train`: `train-recog --set` overrides (RecognitionTrainConfig fields), e.g. eval_every=1000."""
     stage2_seed: int = 0
@@ -104,8 +110,8 @@ class Suite:
                 raise ConfigError(f"{key} {getattr(self, key)}: not one of [table1] seeds {self.table1.seeds}")
         if self.fig3_episodes < 1 or self.figs45_episodes < 1:
             raise ConfigError("fig3.episodes and figs45.episodes must be >= 1")
-        if self.stage2_samples < 1 or self.stage2_updates < 1:
-            raise ConfigError("stage2.samples and stage2.updates must be >= 1")
+        if self.stage2_samples < 1 or self.stage2_updates < 1 or (self.stage2_other_seeds_updates or 1) < 1:
+            raise ConfigError("stage2.samples, stage2.updates and stage2.other_seeds_updates must be >= 1")
         from ..config import RecognitionTrainConfig, apply_overrides
 
         try:  # a typo fails here, not at the first train-recog after a day of Table I
@@ -141,6 +147,12 @@ class Suite:
         return dataclasses.replace(self, table1=dataclasses.replace(self.table1, sources=sources),
                                    figs45_variants={k: moved.get(v, v) for k, v in self.figs45_variants.items()})
 
+    def stage2_budget(self, seed: int) -> int:
+        """With `train`: the updates of the recognition networks trained on this decision seed's data."""
+        if seed == self.figs45_seed or self.stage2_other_seeds_updates is None:
+            return self.stage2_updates
+        return self.stage2_other_seeds_updates
+
     def stage2_seeds(self, label: str) -> list[int]:
         """The training seeds of the [figs45] method whose decision runs need the network of variant `label`:
         the [figs45] seed (the figures), and every Table I seed when a Table I source of that method names
@@ -165,7 +177,8 @@ class Suite:
             grid.steps = 300
         return dataclasses.replace(self, table1=grid, fig3_seed=grid.seeds[0], fig3_episodes=2, fig3_values=[0.0, 0.5, 1.0],
                                    figs45_seed=grid.seeds[0], figs45_agents=[8, 20], figs45_episodes=2,
-                                   stage2_samples=3_000, stage2_updates=40, stage2_set=["eval_every=20"])
+                                   stage2_samples=3_000, stage2_updates=40, stage2_other_seeds_updates=None,
+                                   stage2_set=["eval_every=20"])
 
 
 def _run(suite: Suite, scenario: str, method: str, seed: int) -> Run:
@@ -326,7 +339,7 @@ def stage2_tasks(suite: Suite, commands: Commands, out: Path, runs: Path) -> tup
             continue
         trainings = []
         for label in st.networks_left:
-            argv = ["train-recog", "--data", str(st.data), "--variant", label, "--updates", str(suite.stage2_updates),
+            argv = ["train-recog", "--data", str(st.data), "--variant", label, "--updates", str(suite.stage2_budget(st.seed)),
                     "--seed", str(suite.stage2_seed), "--out", str(st.networks[label]), "--resume", "--quiet",
                     *[x for s in suite.stage2_set for x in ("--set", s)]]
             trainings.append(Task(f"stage2 {st.label} {label}", cli_task, (commands.main, argv, cwd),
@@ -680,6 +693,8 @@ def print_plan(suite: Suite, out: Path, train: bool, file=None, runs: Path | Non
         per_seed = {label: suite.stage2_seeds(label) for label in suite.figs45_variants}
         print(f"stage 2 (after Table I's trainings): {suite.stage2_samples:,} samples collected from each {suite.figs45_method} "
               f"run that needs a network, in each scenario, then for up to {suite.stage2_updates:,} updates each "
+              + (f"({suite.stage2_other_seeds_updates:,} on the seeds but {suite.figs45_seed}) "
+                 if suite.stage2_other_seeds_updates not in (None, suite.stage2_updates) else "")
               + ", ".join(f"{label} on seed(s) {seeds}" for label, seeds in per_seed.items())
               + "; Table I's Recog rows and Figs. 4-5 use these networks", file=file)
 
