@@ -51,6 +51,9 @@ def test_a_bad_suite_file_says_what_is_wrong(tmp_path):
     bad.write_text("[tables]\n")
     with pytest.raises(ConfigError, match="unknown sections"):
         Suite.from_toml(bad)
+    bad.write_text("[table1]\nmethods = ['truesvo']\n[fig3]\nmethods = []\n[stage2]\nother_seeds_updates = 0\n")
+    with pytest.raises(ConfigError, match="stage2.other_seeds_updates must be >= 1"):
+        Suite.from_toml(bad).validate()
 
 
 @pytest.mark.sumo

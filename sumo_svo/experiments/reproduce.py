@@ -110,7 +110,8 @@ class Suite:
                 raise ConfigError(f"{key} {getattr(self, key)}: not one of [table1] seeds {self.table1.seeds}")
         if self.fig3_episodes < 1 or self.figs45_episodes < 1:
             raise ConfigError("fig3.episodes and figs45.episodes must be >= 1")
-        if self.stage2_samples < 1 or self.stage2_updates < 1 or (self.stage2_other_seeds_updates or 1) < 1:
+        other = self.stage2_other_seeds_updates
+        if self.stage2_samples < 1 or self.stage2_updates < 1 or (other is not None and other < 1):
             raise ConfigError("stage2.samples, stage2.updates and stage2.other_seeds_updates must be >= 1")
         from ..config import RecognitionTrainConfig, apply_overrides
 
