@@ -393,7 +393,8 @@ def cmd_shared_svo(args: argparse.Namespace) -> int:
     episodes = 10 if args.quick and args.episodes == 200 else args.episodes
     reuse, reuse_from = reuse_args(args)
     paths = evaluate_shared_svo(cfg, args.checkpoint, values, episodes, args.seed, args.out, device=args.device,
-                                progress=not args.quiet, reuse=reuse, metadata=scenario_meta, reuse_from=reuse_from)
+                                progress=not args.quiet, reuse=reuse, metadata=scenario_meta, reuse_from=reuse_from,
+                                neighbour_svo=args.neighbour_svo)
     from .analysis.shared_svo import shared_svo_table
 
     print(shared_svo_table([f"{Path(args.checkpoint).parent.name}={args.out}"], resamples=2000))
@@ -753,6 +754,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="phi in {0, 0.5, 1} and 10 episodes each (a smoke run)")
     p.add_argument("--seed", type=int, default=0, help="episode k uses seed SEED + k for every value (paired)")
     p.add_argument("--out", required=True, help="folder for eval-svo<phi>.csv and agents-svo<phi>.csv")
+    p.add_argument("--neighbour-svo", metavar="SOURCE",
+                   help="what fills the neighbours' SVO slots instead of the method's own (e.g. recog:PATH: Recog's "
+                        "curve from TrueSVO's checkpoint); give each source its own --out")
     p.add_argument("--reuse", action="store_true", help="skip values whose CSVs in --out already hold this evaluation")
     add_reuse_from(p)
     add_torch_args(p)

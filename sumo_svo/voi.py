@@ -41,7 +41,7 @@ def already_evaluated(out: Path, spec: str, checkpoint: str, episodes: int, seed
     """The CSVs of `spec` in `out` already hold this evaluation (same checkpoint, environment config,
     seeds and count, and a complete agents CSV unless `agents` is False: Fig. 3's tables read the episode
     CSV alone); `neighbour_svo` is the source they must name ("" = `spec`
-    itself, None = whichever: the method's own); `source_sha`, for a source that runs a network file
+    itself, None = the method's own, whichever it is, never a network's); `source_sha`, for a source that runs a network file
     (recog:PATH), the SHA-256 the CSVs must record for it: such a source is matched by its kind and that
     SHA-256, not its path (a network retrained at the same path is not the evaluated one, a copy kept
     elsewhere is; CSVs written before the SHA was recorded are evaluated again)."""
@@ -59,7 +59,9 @@ def already_evaluated(out: Path, spec: str, checkpoint: str, episodes: int, seed
         saved = json.loads(json.dumps(EnvConfig.from_saved(saved).validate().to_dict()))
     named = neighbour_svo or spec
     if source_sha is None:
-        source_ok = neighbour_svo is None or meta.get("neighbour_svo") == named  # None: any source
+        # None: the method's own source, whichever it is, but never a network file (no method trains on one)
+        source_ok = (not meta.get("neighbour_svo_sha256") if neighbour_svo is None
+                     else meta.get("neighbour_svo") == named)
     else:  # a network source is its kind (recog, recog-mean) and its file, wherever that lies: an evaluation
         # made before `sumo-svo keep` moved the network from runs/ to checkpoints/ holds for the kept copy
         kind = str(meta.get("neighbour_svo") or "").partition(":")[0]

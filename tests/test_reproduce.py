@@ -41,6 +41,8 @@ def test_the_committed_suite_names_the_papers_experiments():
     plan = io.StringIO()
     print_plan(suite, Path("out"), train=True, file=plan)
     assert "full on seed(s) [0, 1, 2], wo-map on seed(s) [0], wo-attention on seed(s) [0]" in plan.getvalue()
+    # Fig. 3 has Recog's curve: TrueSVO's run with the full network of the figure's seed
+    assert suite.fig3_sources == {"truesvo": ["recog:checkpoints/recog-{scenario}-s{seed}-full/best.pt"]}
 
 
 def test_a_bad_suite_file_says_what_is_wrong(tmp_path):
@@ -54,6 +56,49 @@ def test_a_bad_suite_file_says_what_is_wrong(tmp_path):
     bad.write_text("[table1]\nmethods = ['truesvo']\n[fig3]\nmethods = []\n[stage2]\nother_seeds_updates = 0\n")
     with pytest.raises(ConfigError, match="stage2.other_seeds_updates must be >= 1"):
         Suite.from_toml(bad).validate()
+    bad.write_text("[table1]\nmethods = ['macad', 'truesvo']\n[fig3]\nmethods = ['macad']\n[fig3.sources]\ntruesvo = ['noise']\n")
+    with pytest.raises(ConfigError, match=r"\[fig3.sources\] 'truesvo': not one of \[fig3\] methods"):
+        Suite.from_toml(bad).validate()
+    bad.write_text("[table1]\nmethods = ['truesvo']\n[fig3]\nmethods = ['truesvo']\n[fig3.sources]\ntruesvo = 'noise'\n")
+    with pytest.raises(ConfigError, match="give a list of source specs"):
+        Suite.from_toml(bad).validate()
+
+
+def test_fig3_plays_each_source_curve_on_its_methods_run_and_draws_it_beside_the_others(tmp_path):
+    # [fig3.sources]: Recog's curve is TrueSVO's checkpoint under `shared-svo --neighbour-svo recog:...`, into a
+    # folder of its own, its kept evaluations taken from the folder of the same name; a network not there yet
+    # is named with the way to make it, and the other curves still run.
+    import dataclasses
+    import shutil
+
+    from sumo_svo.experiments.reproduce import figure_tasks, write_outputs
+
+    suite = Suite.from_toml(ROOT / "grids" / "reproduce.toml").validate()
+    suite = dataclasses.replace(suite, table1=dataclasses.replace(suite.table1, scenarios=["bottleneck"]))
+    results = tmp_path / "results"
+    folder = "bottleneck-truesvo-s0-recog-recog-bottleneck-s0-full"
+    (results / "fig3" / folder).mkdir(parents=True)
+    tasks, notes = figure_tasks(suite, Commands(main, train_config_of), tmp_path / "out", tmp_path / "runs",
+                                (ROOT / "checkpoints").resolve(), results=results)
+    argv = {t.name: t.args[1] for t in tasks}
+    recog = argv[f"fig3 {folder}"]
+    assert recog[recog.index("--neighbour-svo") + 1] == "recog:checkpoints/recog-bottleneck-s0-full/best.pt"
+    assert recog[recog.index("--checkpoint") + 1] == argv["fig3 bottleneck-truesvo-s0"][recog.index("--checkpoint") + 1]
+    assert recog[recog.index("--reuse-from") + 1] == str((results / "fig3" / folder).resolve())
+    assert "--neighbour-svo" not in argv["fig3 bottleneck-truesvo-s0"] and not notes
+    missing = dataclasses.replace(suite, fig3_sources={"truesvo": ["recog:nets/recog-{scenario}-s{seed}-full/best.pt"]})
+    tasks, notes = figure_tasks(missing, Commands(main, train_config_of), tmp_path / "out", tmp_path / "runs",
+                                (ROOT / "checkpoints").resolve())
+    assert "fig3 bottleneck-truesvo-s0" in {t.name for t in tasks} and not any("recog" in t.name for t in tasks)
+    assert len(notes) == 1 and "Recog's curve: its network nets/recog-bottleneck-s0-full/best.pt does not exist yet" in notes[0]
+    # the figure: each folder that holds CSVs is a curve, Recog's labelled so (stand-in CSVs: the committed ones)
+    out = tmp_path / "out"
+    for name, kept in (("bottleneck-macad-s0", "bottleneck-macad-s0"), ("bottleneck-truesvo-s0", "bottleneck-truesvo-s0"),
+                       (folder, "bottleneck-truesvo-s0")):
+        shutil.copytree(ROOT / "docs" / "results" / "fig3" / kept, out / "fig3" / name)
+    write_outputs(suite, out, tmp_path / "runs", [], resamples=50)
+    header = next(line for line in (out / "fig3-bottleneck.md").read_text().splitlines() if line.startswith("| shared SVO phi"))
+    assert "MACAD: success" in header and "TrueSVO: success" in header and "Recog - MACAD" in header, header
 
 
 @pytest.mark.sumo

@@ -45,6 +45,38 @@ def test_shared_svo_evaluates_every_value_on_the_same_episodes(tmp_path):
     assert "| 0 |" in text and "| 1 |" in text and "+0.0 [+0.0, +0.0]" in text  # a folder against itself
 
 
+@pytest.mark.sumo
+def test_a_neighbour_source_fills_the_neighbours_slots_at_every_value_and_is_part_of_the_reuse_check(tmp_path):
+    # Recog's Fig. 3 curve: TrueSVO's checkpoint with a recognition network's estimates in the neighbours'
+    # slots. The CSVs name the source and the network's SHA-256; a plain pass with --reuse into the same
+    # folder does not take them for the method's own evaluation, nor a recog pass the plain ones.
+    from sumo_svo.checkpoint import sha256
+    from sumo_svo.cli import main
+
+    truesvo = ROOT / "checkpoints" / "bottleneck-truesvo-sparse-s0" / "best.pt"
+    network = ROOT / "checkpoints" / "recog-bottleneck-sparse-full" / "best.pt"
+    out = tmp_path / "fig3"
+    base = ["shared-svo", "--checkpoint", str(truesvo), "--values", "0", "1", "--episodes", "1", "--agents", "3",
+            "--set", "horizon=4", "--seed", "100000", "--out", str(out), "--quiet", "--reuse"]
+    recog = [*base, "--neighbour-svo", f"recog:{network}"]
+    assert main(recog) == 0
+    meta = read_metadata(out / "eval-svo1.csv")
+    assert meta["neighbour_svo"] == f"recog:{network}" and meta["neighbour_svo_sha256"] == sha256(network)
+    assert meta["shared_svo"] == 1.0
+    before = (out / "eval-svo0.csv").stat().st_mtime_ns
+    assert main(recog) == 0
+    assert (out / "eval-svo0.csv").stat().st_mtime_ns == before  # the same source: reused
+    assert main(base) == 0  # the method's own source: evaluated again, not taken from the network's CSVs
+    assert read_metadata(out / "eval-svo0.csv")["neighbour_svo"] == "true"
+    assert not read_metadata(out / "eval-svo0.csv").get("neighbour_svo_sha256")
+    assert main(recog) == 0  # and the other way round
+    assert read_metadata(out / "eval-svo0.csv")["neighbour_svo_sha256"] == sha256(network)
+    # a network never scores the episodes its dataset was collected on, and a bad spec fails before SUMO starts
+    assert main([*recog[:recog.index("--seed")], "--seed", "0", *recog[recog.index("--out"):]]) == 2
+    assert main([*base[:-1], "--out", str(tmp_path / "typo"), "--neighbour-svo", "recgo:x"]) == 2
+    assert not (tmp_path / "typo").exists()
+
+
 def test_the_table_refuses_unpaired_folders_and_missing_files(tmp_path):
     for name, seeds in (("a", [0, 1]), ("b", [5, 6])):
         (tmp_path / name).mkdir()

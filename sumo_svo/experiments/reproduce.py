@@ -59,6 +59,9 @@ class Suite:
     fig3_seed: int = 0
     fig3_episodes: int = 200
     fig3_values: list[float] = field(default_factory=lambda: [round(0.1 * k, 1) for k in range(11)])
+    fig3_sources: dict[str, list[str]] = field(default_factory=dict)
+    """{[fig3] method: neighbour-SVO sources}: a curve each beside the method's own, its checkpoint with the
+    source in the neighbours' slots ({scenario}, {seed}: the [fig3] seed), e.g. Recog's from TrueSVO's."""
     figs45_method: str = "truesvo"
     figs45_seed: int = 0
     figs45_variants: dict[str, str] = field(default_factory=dict)
@@ -108,6 +111,12 @@ class Suite:
         for key in ("fig3_seed", "figs45_seed"):
             if getattr(self, key) not in self.table1.seeds:
                 raise ConfigError(f"{key} {getattr(self, key)}: not one of [table1] seeds {self.table1.seeds}")
+        for method, specs in self.fig3_sources.items():
+            if method not in self.fig3_methods:
+                raise ConfigError(f"[fig3.sources] {method!r}: not one of [fig3] methods {self.fig3_methods}")
+            if not isinstance(specs, list) or not all(isinstance(x, str) for x in specs):
+                raise ConfigError(f"[fig3.sources] {method}: give a list of source specs, e.g. "
+                                  "[\"recog:checkpoints/recog-{scenario}-s{seed}-full/best.pt\"]")
         if self.fig3_episodes < 1 or self.figs45_episodes < 1:
             raise ConfigError("fig3.episodes and figs45.episodes must be >= 1")
         other = self.stage2_other_seeds_updates
@@ -143,9 +152,12 @@ class Suite:
                 moved[template] = trained
         if not moved:
             return self
-        sources = {m: [f"{s.partition(':')[0]}:{moved[s.partition(':')[2]]}" if s.partition(':')[2] in moved else s
-                       for s in specs] for m, specs in self.table1.sources.items()}
-        return dataclasses.replace(self, table1=dataclasses.replace(self.table1, sources=sources),
+        def follow(table: dict[str, list[str]]) -> dict[str, list[str]]:
+            return {m: [f"{s.partition(':')[0]}:{moved[s.partition(':')[2]]}" if s.partition(':')[2] in moved else s
+                        for s in specs] for m, specs in table.items()}
+
+        return dataclasses.replace(self, table1=dataclasses.replace(self.table1, sources=follow(self.table1.sources)),
+                                   fig3_sources=follow(self.fig3_sources),
                                    figs45_variants={k: moved.get(v, v) for k, v in self.figs45_variants.items()})
 
     def stage2_budget(self, seed: int) -> int:
@@ -377,6 +389,24 @@ def _run_tasks(pool: Pool, tasks: list[Task], notes: list[str],
     return not stopped, failed
 
 
+def fig3_curves(suite: Suite, scenario: str) -> list[tuple[str, str, Run, str | None]]:
+    """Fig. 3's curves on a scenario: (label, folder under fig3/, the run whose checkpoint plays, neighbour
+    source or None for the method's own), each [fig3] method's own curve first, then its [fig3.sources]."""
+    from ..voi import slug
+
+    name, curves = Path(scenario).name, []
+    for method in suite.fig3_methods:
+        run = _run(suite, scenario, method, suite.fig3_seed)
+        label = LABELS.get(method, method)
+        curves.append((label, run.name, run, None))
+        for template in suite.fig3_sources.get(method, []):
+            src = template.format(scenario=name, seed=suite.fig3_seed)
+            row = ("Recog" if method == "truesvo" else f"{label}, neighbours {slug(src)}") if src.startswith("recog") \
+                else f"{label}, neighbours {src}"
+            curves.append((row, f"{run.name}-{slug(src)}", run, src))
+    return curves
+
+
 def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkpoints: Path | None,
                  train: bool = False, results: Path | None = None) -> tuple[list[Task], list[str]]:
     """Phase 2: the shared-SVO evaluations (Fig. 3) and the recognition curves (Figs. 4-5); notes on what
@@ -386,20 +416,26 @@ def figure_tasks(suite: Suite, commands: Commands, out: Path, runs: Path, checkp
     remedy = _remedy(out, train)
     for scenario in suite.table1.scenarios:
         name = Path(scenario).name
-        for method in suite.fig3_methods:
-            run = _run(suite, scenario, method, suite.fig3_seed)
+        for label, folder, run, source in fig3_curves(suite, scenario):
             ckpt = best_checkpoint(run, runs, checkpoints)
             if ckpt is None:
-                notes.append(f"Fig. 3, {name}: {unfinished_note(run, runs)}")
-                continue
-            if (fallback := fallback_note(run, runs, ckpt)) is not None:
+                if source is None:
+                    notes.append(f"Fig. 3, {name}: {unfinished_note(run, runs)}")
+                continue  # a source's curve plays the same run: one note
+            if source is None and (fallback := fallback_note(run, runs, ckpt)) is not None:
                 notes.append(f"Fig. 3, {name}: {fallback}")
-            argv = ["shared-svo", "--checkpoint", str(ckpt), "--out", str(out / "fig3" / run.name), "--episodes",
+            if source is not None and missing_networks([source]):
+                path = source.partition(":")[2]
+                notes.append(f"Fig. 3, {name}: {label}'s curve: its network {path} does not exist yet: "
+                             + remedy(name, suite.fig3_seed, None if run.method == "truesvo" else _rel(ckpt),
+                                      _variants_named(suite, path, name, suite.fig3_seed)))
+                continue
+            argv = ["shared-svo", "--checkpoint", str(ckpt), "--out", str(out / "fig3" / folder), "--episodes",
                     str(suite.fig3_episodes), "--seed", str(suite.table1.eval_seed), "--reuse", "--quiet",
-                    "--values", *[f"{v:g}" for v in suite.fig3_values]]
-            if results is not None and (results / "fig3" / run.name).is_dir():
-                argv += ["--reuse-from", str((results / "fig3" / run.name).resolve())]
-            tasks.append(Task(f"fig3 {run.name}", cli_task, (commands.main, argv, cwd), log=str(out / "logs" / f"fig3-{run.name}.log")))
+                    "--values", *[f"{v:g}" for v in suite.fig3_values], *(["--neighbour-svo", source] if source else [])]
+            if results is not None and (results / "fig3" / folder).is_dir():
+                argv += ["--reuse-from", str((results / "fig3" / folder).resolve())]
+            tasks.append(Task(f"fig3 {folder}", cli_task, (commands.main, argv, cwd), log=str(out / "logs" / f"fig3-{folder}.log")))
         run = _run(suite, scenario, suite.figs45_method, suite.figs45_seed)
         ckpt = best_checkpoint(run, runs, checkpoints)
         variants = {label: path.format(scenario=name, seed=suite.figs45_seed) for label, path in suite.figs45_variants.items()}
@@ -585,8 +621,8 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
                          + "\n".join(f"- {n}" for n in row_notes))
         put(out / f"table1-{name}.md", "\n\n".join(parts))
 
-        items = [f"{LABELS.get(m, m)}={out / 'fig3' / _run(suite, scenario, m, suite.fig3_seed).name}"
-                 for m in suite.fig3_methods if (out / "fig3" / _run(suite, scenario, m, suite.fig3_seed).name).is_dir()]
+        items = [f"{label}={out / 'fig3' / folder}" for label, folder, _, _ in fig3_curves(suite, scenario)
+                 if (out / "fig3" / folder).is_dir()]
         if items:
             ref = "MACAD" if any(i.startswith("MACAD=") for i in items) else None
             put(out / f"fig3-{name}.md", shared_svo_table(items, "success", ref, resamples) + "\n\n"
