@@ -146,33 +146,27 @@ def test_a_tiny_suite_trains_then_writes_every_table_and_figure(tmp_path, monkey
     assert "ego_input" not in read_metadata(out / "fig3" / "bottleneck-macad-tiny-s0" / "eval-svo1.csv")
 
     # The same suite pointed at those run folders (`--runs` of an earlier sweep): nothing is trained or
-    # evaluated again, and Table I comes out the same from the same CSVs.
+    # evaluated again, and Table I comes out the same from the same CSVs; but Recog's CSVs record the
+    # network file's SHA-256, and an evaluation is reused only for that file: one made to name another
+    # network at the same path is evaluated again, and only that one (the runs folder holds the networks
+    # stage 2 trained, so a pass without training uses them, not the committed ones). One pass checks both.
     csvs = sorted([*runs.rglob("voi/eval-*.csv"), *runs.glob("*/eval-*.csv"), *runs.glob("*/*.pt")])
     assert any(p.name == "best.pt" for p in csvs) and any(p.name == "eval-2.csv" for p in csvs)
+    lines = recog_csv.read_text().splitlines(keepends=True)
+    meta = read_metadata(recog_csv)
+    meta["neighbour_svo_sha256"] = "0" * 64
+    recog_csv.write_text("# " + json.dumps(meta) + "\n" + "".join(lines[1:]))
     stamps = {p: p.stat().st_mtime_ns for p in csvs}
     again = tmp_path / "again"
     with LocalPool(2) as pool:
         assert reproduce(suite, Commands(main, train_config_of), pool, again, checkpoints=None, resamples=100,
                          runs=runs) == 0
     changed = [str(p.relative_to(runs)) for p in csvs if p.stat().st_mtime_ns != stamps[p]]
-    assert not changed and not (again / "runs").exists(), changed
-    assert (again / "table1-bottleneck.md").read_text() == table
+    assert changed == [str(recog_csv.relative_to(runs))] and not (again / "runs").exists(), changed
+    assert read_metadata(recog_csv)["neighbour_svo_sha256"] == sha256(network)
+    assert (again / "table1-bottleneck.md").read_text() == table  # the re-evaluation gives the same rows
     assert f"under {runs}/" in (again / "README.md").read_text()
     assert (runs / "seeds-bottleneck-tiny.md").exists()  # the over-seeds table of the suite's grid, in the runs folder
-
-    # Recog's CSVs record the network file's SHA-256, and an evaluation is reused only for that file: a CSV
-    # that names another network at the same path is evaluated again, and only that one (the runs folder
-    # holds the networks stage 2 trained, so a pass without training uses them, not the committed ones).
-    lines = recog_csv.read_text().splitlines(keepends=True)
-    meta = read_metadata(recog_csv)
-    meta["neighbour_svo_sha256"] = "0" * 64
-    recog_csv.write_text("# " + json.dumps(meta) + "\n" + "".join(lines[1:]))
-    stamps = {p: p.stat().st_mtime_ns for p in csvs}
-    with LocalPool(2) as pool:
-        assert reproduce(suite, Commands(main, train_config_of), pool, tmp_path / "third", checkpoints=None,
-                         resamples=100, runs=runs) == 0
-    assert [p for p in csvs if p.stat().st_mtime_ns != stamps[p]] == [recog_csv]
-    assert read_metadata(recog_csv)["neighbour_svo_sha256"] == sha256(network)
 
 
 def test_the_recog_provenance_note_only_when_the_network_learned_another_policy(tmp_path):
