@@ -389,6 +389,17 @@ def _run_tasks(pool: Pool, tasks: list[Task], notes: list[str],
     return not stopped, failed
 
 
+def source_row(method: str, source: str) -> str:
+    """The label of a method's checkpoint under another neighbour-SVO source (Table I's rows, Fig. 3's
+    curves): TrueSVO with a recognition network is Recog."""
+    from ..voi import slug
+
+    label = LABELS.get(method, method)
+    if source.startswith("recog"):
+        return "Recog" if method == "truesvo" else f"{label}, neighbours {slug(source)}"
+    return f"{label}, neighbours {source}"
+
+
 def fig3_curves(suite: Suite, scenario: str) -> list[tuple[str, str, Run, str | None]]:
     """Fig. 3's curves on a scenario: (label, folder under fig3/, the run whose checkpoint plays, neighbour
     source or None for the method's own), each [fig3] method's own curve first, then its [fig3.sources]."""
@@ -401,9 +412,7 @@ def fig3_curves(suite: Suite, scenario: str) -> list[tuple[str, str, Run, str | 
         curves.append((label, run.name, run, None))
         for template in suite.fig3_sources.get(method, []):
             src = template.format(scenario=name, seed=suite.fig3_seed)
-            row = ("Recog" if method == "truesvo" else f"{label}, neighbours {slug(src)}") if src.startswith("recog") \
-                else f"{label}, neighbours {src}"
-            curves.append((row, f"{run.name}-{slug(src)}", run, src))
+            curves.append((source_row(method, src), f"{run.name}-{slug(src)}", run, src))
     return curves
 
 
@@ -475,12 +484,7 @@ def table1_groups(suite: Suite, scenario: str, runs: Path, remedy: Callable[...,
         per_seed = [run_sources(_run(suite, scenario, method, s)) for s in seeds]  # {seed} differs from seed to seed
         for k, source in enumerate(per_seed[0]):
             sources = [specs[k] for specs in per_seed]
-            if k == 0:  # the method's own evaluation
-                row = label
-            elif source.startswith("recog"):
-                row = "Recog" if method == "truesvo" else f"{label}, neighbours {slug(source)}"
-            else:
-                row = f"{label}, neighbours {source}"
+            row = label if k == 0 else source_row(method, source)  # k = 0: the method's own evaluation
             csvs = [runs / _run(suite, scenario, method, s).name / "voi" / f"eval-{slug(src)}.csv" for s, src in zip(seeds, sources)]
             if all(p.exists() for p in csvs):
                 groups[row] = [str(p) for p in csvs]
