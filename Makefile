@@ -13,6 +13,10 @@ SEED   ?= 0
 METHOD ?= truesvo
 STEPS  ?= 100000
 ARGS   ?=
+# make test: pytest-xdist processes, each test file on one of them (--dist loadfile: a file's tests share its
+# module-level state, e.g. the Ray cluster of test_experiments.py); TEST_WORKERS=1 runs them in this process.
+TEST_WORKERS ?= 2
+XDIST   = $(if $(filter 1,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile)
 RUN     = runs/$(SCENARIO)-$(METHOD)-s$(SEED)
 # make eval / make voi: the run trained here if it has a best.pt, else the committed checkpoint of that name.
 CHECKPOINT ?= $(firstword $(wildcard $(RUN)/best.pt) checkpoints/$(SCENARIO)-$(METHOD)-s$(SEED)/best.pt)
@@ -63,14 +67,14 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)  ## create .venv and install sumo-svo with its dependencies (torch from PyPI, or from TORCH_INDEX if set)
 
-test: $(STAMP)  ## run the test suite (all but the `expensive` tests)
-	$(PY) -m pytest -q
+test: $(STAMP)  ## run the test suite (all but the `expensive` tests) on TEST_WORKERS processes
+	$(PY) -m pytest -q $(XDIST)
 
 test-fast: $(STAMP)  ## the tests that need no SUMO or netconvert (seconds): all but `sumo` and `expensive`
-	$(PY) -m pytest -q -m 'not sumo and not expensive'
+	$(PY) -m pytest -q $(XDIST) -m 'not sumo and not expensive'
 
 test-all: $(STAMP)  ## run every test, the expensive learning checks included
-	$(PY) -m pytest -q -m ''
+	$(PY) -m pytest -q $(XDIST) -m ''
 
 networks: $(STAMP)  ## rebuild every networks/*/*.net.xml from its plain-XML sources with netconvert
 	$(VENV)/bin/sumo-svo netgen
