@@ -13,7 +13,7 @@ import pytest
 from sumo_svo.cli import main, train_config_of
 from sumo_svo.errors import ConfigError
 from sumo_svo.experiments.grid import Grid
-from sumo_svo.experiments.reproduce import Suite, reproduce
+from sumo_svo.experiments.reproduce import Suite, fig3_curves, reproduce
 from sumo_svo.experiments.sweep import Commands
 from sumo_svo.metrics import read_metadata
 from sumo_svo.pool import LocalPool
@@ -41,8 +41,12 @@ def test_the_committed_suite_names_the_papers_experiments():
     plan = io.StringIO()
     print_plan(suite, Path("out"), train=True, file=plan)
     assert "full on seed(s) [0, 1, 2], wo-map on seed(s) [0], wo-attention on seed(s) [0]" in plan.getvalue()
-    # Fig. 3 has Recog's curve: TrueSVO's run with the full network of the figure's seed
-    assert suite.fig3_sources == {"truesvo": ["recog:checkpoints/recog-{scenario}-s{seed}-full/best.pt"]}
+    # Fig. 3 has Recog's curve: TrueSVO's run with the full network of the figure's seed; and its two controls
+    assert suite.fig3_sources == {"truesvo": ["recog:checkpoints/recog-{scenario}-s{seed}-full/best.pt",
+                                             "constant:0.5", "noise"]}
+    labels = [label for label, *_ in fig3_curves(suite, "merge")]
+    assert labels == ["MACAD", "CoPO", "CoPO (fixed SVO)", "TrueSVO", "Recog", "TrueSVO, neighbours constant:0.5",
+                      "TrueSVO, neighbours noise"], labels
 
 
 def test_a_bad_suite_file_says_what_is_wrong(tmp_path):
