@@ -341,11 +341,10 @@ def test_the_table_command_defaults_are_the_packages():
 def test_the_committed_fig3_table_comes_from_the_committed_shared_svo_csvs(scenario):
     """docs/results/reproduce/fig3-<scenario>.md from docs/results/fig3/ alone: every curve of the committed suite
     (Recog's included), labelled and ordered as `make reproduce` does."""
-    from sumo_svo.analysis.shared_svo import shared_svo_table
-    from sumo_svo.experiments.reproduce import Suite, fig3_curves
+    from sumo_svo.experiments.reproduce import Suite, fig3_curves, fig3_markdown
 
     suite = Suite.from_toml(ROOT / "grids" / "reproduce.toml").validate()
     items = [f"{label}={ROOT / 'docs' / 'results' / 'fig3' / folder}" for label, folder, _, _ in fig3_curves(suite, scenario)]
     assert any(i.startswith("Recog=") for i in items) and all(Path(i.split("=", 1)[1]).is_dir() for i in items), items
-    made = shared_svo_table(items, "success", "MACAD", 10_000) + "\n\n" + shared_svo_table(items, "speed", "MACAD", 10_000)
+    made = fig3_markdown(items, "MACAD", 10_000)
     assert made.rstrip() + "\n" == (ROOT / "docs" / "results" / "reproduce" / f"fig3-{scenario}.md").read_text()

@@ -587,12 +587,19 @@ def paper_table(suite: Suite, scenario: str) -> str | None:
                           [[label, *[f"{v:.1f}" for v in values]] for label, values in rows.items()])
 
 
+def fig3_markdown(items: list[str], reference: str | None, resamples: int) -> str:
+    """fig3-<scenario>.md: the success table, then the speed table, of the curves `items` (LABEL=FOLDER)."""
+    from ..analysis.shared_svo import shared_svo_table
+
+    return "\n\n".join(shared_svo_table(items, metric, reference, resamples) for metric in ("success", "speed"))
+
+
 def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resamples: int, train: bool = False) -> list[Path]:
     """Phase 3: every table and figure from the CSVs; returns the files written."""
     from ..analysis.recognition import curves_summary, plot_curves, read_curves
     from ..recognition.curves import draw_episode_csv
     from ..analysis.seeds import seeds_table
-    from ..analysis.shared_svo import plot_shared_svo, shared_svo_table
+    from ..analysis.shared_svo import plot_shared_svo
     from ..checkpoint import atomic_write_bytes
     from ..metrics import read_metadata
 
@@ -629,8 +636,7 @@ def write_outputs(suite: Suite, out: Path, runs: Path, notes: list[str], resampl
                  if (out / "fig3" / folder).is_dir()]
         if items:
             ref = "MACAD" if any(i.startswith("MACAD=") for i in items) else None
-            put(out / f"fig3-{name}.md", shared_svo_table(items, "success", ref, resamples) + "\n\n"
-                + shared_svo_table(items, "speed", ref, resamples))
+            put(out / f"fig3-{name}.md", fig3_markdown(items, ref, resamples))
             plot_shared_svo(items, out / f"fig3-{name}.png", ref)
             written.append(out / f"fig3-{name}.png")
         curves = out / "figs45" / f"recog-curves-{name}.csv"
